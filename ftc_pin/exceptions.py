@@ -1,0 +1,178 @@
+"""Exceptions raised by ftc_pin.
+
+Every error derives from :class:`FtcPinError`, so a caller (and the CLI) can
+catch one class. Each message names the problem *and* the fix; the exception
+objects also carry the data needed to debug (paths, names, times, states).
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+
+class FtcPinError(Exception):
+    """Base class of every ftc_pin error."""
+
+
+# --- robot description -----------------------------------------------------
+
+
+class RobotDescriptionError(FtcPinError):
+    """A robot description (URDF or example-robot-data name) cannot be used."""
+
+
+class UrdfNotFound(RobotDescriptionError):
+    """The URDF path does not exist."""
+
+    def __init__(self, path: str):
+        self.path = str(path)
+        super().__init__(
+            f"URDF file not found: '{self.path}'. Check the path, or use "
+            "--robot NAME for an example-robot-data arm."
+        )
+
+
+class MalformedUrdf(RobotDescriptionError):
+    """The file exists but is not a URDF Pinocchio can parse."""
+
+    def __init__(self, path: str, reason: str):
+        self.path = str(path)
+        self.reason = reason
+        super().__init__(
+            f"Cannot parse URDF '{self.path}': {reason}. The file must be "
+            "well-formed XML with a <robot> root element (try `check_urdf` or "
+            "an XML validator)."
+        )
+
+
+class FloatingBase(RobotDescriptionError):
+    """The robot has a floating (or planar) base joint: not a fixed-base arm."""
+
+    def __init__(self, source: str, joint: str):
+        self.source = source
+        self.joint = joint
+        super().__init__(
+            f"'{source}' has a floating base (joint '{joint}'). ftc_pin controls "
+            "fixed-base manipulators: fix the base in the URDF (remove the "
+            "floating joint) or pick a fixed-base arm."
+        )
+
+
+class NoMovableJoint(RobotDescriptionError):
+    """The description has no actuated (movable) joint."""
+
+    def __init__(self, source: str):
+        self.source = source
+        super().__init__(
+            f"'{source}' has no movable joint (all joints are fixed or locked). "
+            "Unlock at least one joint, or check the URDF's joint types."
+        )
+
+
+class UnknownRobot(RobotDescriptionError):
+    """The example-robot-data name is unknown or not a fixed-base URDF arm."""
+
+    def __init__(self, name: str, valid: Sequence[str]):
+        self.name = name
+        self.valid = list(valid)
+        super().__init__(
+            f"Unknown robot '{name}'. Valid example-robot-data arms: "
+            + ", ".join(self.valid)
+        )
+
+
+class UnknownJoint(RobotDescriptionError):
+    """A joint name (to lock, or for a fault) is not in the model."""
+
+    def __init__(self, name: str, valid: Sequence[str]):
+        self.name = name
+        self.valid = list(valid)
+        super().__init__(
+            f"Unknown joint '{name}'. Joints of this model: " + ", ".join(self.valid)
+        )
+
+
+class FrameNotFound(RobotDescriptionError):
+    """The end-effector frame is not in the model."""
+
+    def __init__(self, name: str, valid: Sequence[str]):
+        self.name = name
+        self.valid = list(valid)
+        super().__init__(
+            f"Frame '{name}' not found. Frames of this model: "
+            + ", ".join(self.valid)
+        )
+
+
+class MissingEffortLimits(RobotDescriptionError):
+    """The URDF gives zero or no effort limits, which saturation needs."""
+
+    def __init__(self, joints: Sequence[str]):
+        self.joints = list(joints)
+        super().__init__(
+            "Zero or missing effort limits for joints: "
+            + ", ".join(self.joints)
+            + ". Add <limit effort=...> to the URDF or pass an explicit effort "
+            "limit (--effort-limit N·m, or Saturation(limits=...))."
+        )
+
+
+# --- numbers ----------------------------------------------------------------
+
+
+class InvalidState(FtcPinError, ValueError):
+    """A state vector (q, v, a, tau...) has the wrong shape or is not finite."""
+
+
+class InvalidParameter(FtcPinError, ValueError):
+    """A parameter (gain, funnel, scenario field, step...) is out of range."""
+
+
+class InvalidGain(InvalidParameter):
+    """A controller or observer gain has the wrong shape or sign."""
+
+
+class InitialErrorOutsideFunnel(InvalidParameter):
+    """Remark 2 violated: the initial tracking error is not inside the funnel."""
+
+    def __init__(self, joint: str, error: float, lower: float, upper: float):
+        self.joint = joint
+        self.error = error
+        self.lower = lower
+        self.upper = upper
+        super().__init__(
+            f"Initial error of joint '{joint}' is {error:.6g} rad, outside the "
+            f"funnel ({lower:.6g}, {upper:.6g}) at t = 0 (Remark 2). Increase "
+            "mu0 (or sigma), or build the funnel with Funnel.containing(e0)."
+        )
+
+
+class ScenarioError(InvalidParameter):
+    """A scenario file or mapping has an unknown or ill-typed key."""
+
+
+# --- running ------------------------------------------------------------------
+
+
+class SimulationDiverged(FtcPinError):
+    """The simulation produced a non-finite value; no result is returned."""
+
+    def __init__(self, time: float, joint: str, quantity: str, last_state: dict):
+        self.time = time
+        self.joint = joint
+        self.quantity = quantity
+        self.last_state = last_state
+        super().__init__(
+            f"Simulation diverged at t = {time:.6g} s: {quantity} of joint "
+            f"'{joint}' is not finite. Last finite state: "
+            + ", ".join(f"{k}={v}" for k, v in last_state.items())
+            + ". Reduce the step (dt), the gains, or the disturbance magnitudes."
+        )
+
+
+class RenderError(FtcPinError):
+    """Off-screen rendering failed."""
+
+
+class BrowserNotFound(RenderError):
+    """No headless Chromium/Chrome was found."""
