@@ -1,0 +1,121 @@
+"""The ``ftc-pin`` command line.
+
+Every ftc_pin error becomes one line on stderr and exit code 2 (no traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+
+import numpy as np
+
+from .exceptions import FtcPinError
+
+logger = logging.getLogger("ftc_pin")
+
+
+def _load_robot(args, *, load_visuals=False):
+    from .robot_model import RobotModel
+
+    locked = list(getattr(args, "lock", None) or [])
+    ee = getattr(args, "ee", None)
+    if getattr(args, "urdf", None):
+        return RobotModel.from_urdf(args.urdf, locked_joints=locked, end_effector=ee,
+                                    load_visuals=load_visuals)
+    return RobotModel.from_example(args.robot, locked_joints=locked, end_effector=ee,
+                                   load_visuals=load_visuals)
+
+
+def _add_robot_args(p, *, required=True):
+    group = p.add_mutually_exclusive_group(required=required)
+    group.add_argument("--urdf", metavar="PATH", help="URDF file of a fixed-base arm")
+    group.add_argument("--robot", metavar="NAME", help="example-robot-data name (ur5, panda, ...)")
+    p.add_argument("--lock", nargs="*", metavar="JOINT", default=None,
+                   help="joints held at their neutral value (e.g. gripper fingers)")
+    p.add_argument("--ee", metavar="FRAME", help="end-effector frame (default: last body frame)")
+
+
+def _vector(text, size, name):
+    from .exceptions import InvalidState
+
+    values = np.asarray(text if text is not None else [0.0] * size, dtype=float)
+    if values.shape != (size,):
+        raise InvalidState(f"--{name} needs {size} numbers, got {values.size}.")
+    return values
+
+
+def cmd_dynamics(args) -> int:
+    robot = _load_robot(args)
+    q = _vector(args.q, robot.nq, "q") if args.q is not None else np.asarray(robot.home)
+    v = _vector(args.v, robot.nv, "v")
+    np.set_printoptions(precision=6, suppress=True, linewidth=120)
+    print(f"robot: {robot.name}  nq={robot.nq} nv={robot.nv}  end-effector: {robot.end_effector}")
+    print("joints:", ", ".join(robot.joint_names))
+    print("q =", q)
+    print("v =", v)
+    print("M(q) [kg m^2] =\n", robot.mass_matrix(q))
+    print("C(q, v) =\n", robot.coriolis_matrix(q, v))
+    print("G(q) [N m] =", robot.gravity(q))
+    return 0
+
+
+def cmd_verify(args) -> int:
+    from .verification import compare_two_link
+
+    errors = compare_two_link(args.states, args.seed)
+    print(f"Appendix A closed form vs Pinocchio on two_link_point_mass.urdf ({args.states} random states)")
+    print(f"{'term':<6}{'max |error|':>14}")
+    for key, value in errors.items():
+        print(f"{key:<6}{value:>14.3e}")
+    worst = max(errors.values())
+    print("OK" if worst < 1e-12 else "MISMATCH", f"(tolerance 1e-12, worst {worst:.3e})")
+    return 0 if worst < 1e-12 else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="ftc-pin", description=__doc__.splitlines()[0])
+    parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("dynamics", help="print M, C, G at a state")
+    _add_robot_args(p)
+    p.add_argument("--q", nargs="+", type=float, help="configuration (nq numbers; default home)")
+    p.add_argument("--v", nargs="+", type=float, help="velocity (nv numbers; default 0)")
+    p.set_defaults(func=cmd_dynamics)
+
+    p = sub.add_parser("verify", help="closed form vs Pinocchio error table for the paper's arm")
+    p.add_argument("--states", type=int, default=1000)
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=cmd_verify)
+
+    for register in _extra_commands():
+        register(sub)
+    return parser
+
+
+def _extra_commands():
+    """Sub-commands defined next to the code they drive."""
+    from . import commands
+
+    return commands.REGISTRY
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return int(args.func(args) or 0)
+    except FtcPinError as exc:
+        print(f"ftc-pin: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("ftc-pin: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,288 @@
+"""BC (54), BCESO (55) and FTBCESO (45): one backstepping core on the transformed model.
+
+The core (31)–(33), with e_z = z (24) and e2 = x2 − α1:
+
+.. math::
+
+    \\alpha_1 &= H^{-1}\\left(-K_{10} e_z - K_{11} e_z^{\\beta} - \\Psi\\right) \\qquad (32) \\\\
+    u &= -H e_z - K_{20} e_2 - K_{21} e_2^{\\beta} + C(x_1, x_2)\\alpha_1 + G(x_1)
+         + M\\dot\\alpha_1 - M \\hat x_3 \\qquad (45)
+
+with ξ^β = |ξ|^β sign(ξ) (4). Switches give the paper's three laws:
+
+============  ====================  =====================
+law           fractional terms      −M x̂3 (ESO)
+============  ====================  =====================
+BC (54)       no (K11 = K21 = 0)    no
+BCESO (55)    no                    yes
+FTBCESO (45)  yes                   yes
+============  ====================  =====================
+
+**α̇1.** Since Ψ = −H(ẋd + (μ̇/μ)e1), α1 = ẋd + (μ̇/μ) e1 − H⁻¹ φ(z) with
+φ(z) = K10 z + K11 z^β: a function of (e1, t) only, so α̇1 is computed
+analytically along the measured velocity (ė1 = x2 − ẋd). The analytic
+derivative of z^β contains |z|^(β−1), unbounded at z = 0 (DESIGN.md §2). In
+α1 the fractional power of z is therefore replaced by the smooth
+:math:`\\mathrm{sig}_\\epsilon(z) = z (z^2 + \\epsilon^2)^{(\\beta-1)/2}`, equal
+to |z|^β sign z up to a relative error O(ε²/z²) and with a bounded derivative
+(≤ ε^(β−1)); α̇1 is the *exact* derivative of the α1 used, so the closed-loop
+identity (35) holds (up to the smoothing band) and the tests check α̇1
+against finite differences everywhere, including through z = 0. The e2^β term
+of (45) needs no derivative and uses the exact power.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+
+from ._validation import broadcast, per_joint
+from .exceptions import InvalidGain, InvalidParameter
+from .funnel import Funnel
+from .observer import ExtendedStateObserver, ObserverGains
+from .reference import ReferenceSample
+
+logger = logging.getLogger(__name__)
+
+CONTROLLER_KINDS = ("bc", "bceso", "ftbceso")
+
+
+def sig(x: np.ndarray, beta: float) -> np.ndarray:
+    """ξ^β = |ξ|^β sign(ξ), elementwise (4)."""
+    return np.abs(x) ** beta * np.sign(x)
+
+
+def smooth_sig(x: np.ndarray, beta: float, eps: float) -> tuple[np.ndarray, np.ndarray]:
+    """sig_ε(x) = x (x² + ε²)^((β−1)/2) and its derivative d sig_ε / dx."""
+    s = x * x + eps * eps
+    p = s ** (0.5 * (beta - 1.0))
+    return x * p, p * (beta * x * x + eps * eps) / s
+
+
+@dataclass(frozen=True)
+class BacksteppingGains:
+    """Gains of the backstepping core (31)–(33); per-joint arrays or scalars.
+
+    Attributes:
+        k10: K10 > 0, virtual-control gain on e_z [1/s].
+        k20: K20 > 0, gain on e2 [N·m·s/rad].
+        k11: K11 >= 0, fractional gain on e_z (0 for BC/BCESO).
+        k21: K21 >= 0, fractional gain on e2 (0 for BC/BCESO).
+        beta: β2 in (0, 1), the fractional power.
+        smoothing: ε > 0 of sig_ε in α1 (see module docstring).
+    """
+
+    k10: np.ndarray | float = 10.0
+    k20: np.ndarray | float = 10.0
+    k11: np.ndarray | float = 0.0
+    k21: np.ndarray | float = 0.0
+    beta: float = 0.5
+    smoothing: float = 1e-3
+
+    def __post_init__(self):
+        for name in ("k10", "k20"):
+            object.__setattr__(self, name, per_joint(name, getattr(self, name), positive=True))
+        for name in ("k11", "k21"):
+            object.__setattr__(self, name, per_joint(name, getattr(self, name),
+                                                     nonnegative=True))
+        beta = float(self.beta)
+        if not (0.0 < beta < 1.0):
+            raise InvalidGain(f"beta must be in (0, 1) (32), got {self.beta!r}.")
+        object.__setattr__(self, "beta", beta)
+        if not (np.isfinite(float(self.smoothing)) and float(self.smoothing) > 0):
+            raise InvalidGain(f"smoothing must be > 0, got {self.smoothing!r}.")
+        object.__setattr__(self, "smoothing", float(self.smoothing))
+
+    @property
+    def fractional(self) -> bool:
+        """True when any fractional gain is non-zero."""
+        return bool(np.any(self.k11 > 0) or np.any(self.k21 > 0))
+
+
+class ControlSample(NamedTuple):
+    """What the control law computed at one step (all shape (nv,)).
+
+    Attributes:
+        u: commanded torque [N·m].
+        e1: tracking error q ⊖ q_d [rad].
+        z: transformed error e_z (24).
+        H: diagonal of H (29).
+        alpha1: virtual control α1 (32) [rad/s].
+        alpha1_dot: α̇1 [rad/s²].
+        e2: x2 − α1 (31) [rad/s].
+        inside: bool per joint, e1 inside the funnel (20).
+    """
+
+    u: np.ndarray
+    e1: np.ndarray
+    z: np.ndarray
+    H: np.ndarray
+    alpha1: np.ndarray
+    alpha1_dot: np.ndarray
+    e2: np.ndarray
+    inside: np.ndarray
+
+
+class BacksteppingController:
+    """The backstepping core shared by BC, BCESO and FTBCESO.
+
+    Args:
+        model: the controller's nominal model (RobotModel or TwoLinkPointMass).
+        gains: :class:`BacksteppingGains`.
+        funnel: :class:`~ftc_pin.funnel.Funnel`.
+        observer_gains: ESO gains. The ESO always runs (for BC as a monitor,
+            so every run records x̂); its estimate enters u only when
+            ``eso_compensation`` is True.
+        eso_compensation: include −M x̂3 (BCESO, FTBCESO).
+        name: label, e.g. "ftbceso".
+    """
+
+    def __init__(self, model, gains: BacksteppingGains, funnel: Funnel, *,
+                 observer_gains: ObserverGains | None = None, eso_compensation: bool = True,
+                 name: str = "backstepping"):
+        self.model = model
+        self.gains = gains
+        self.funnel = funnel
+        self.name = name
+        self.eso_compensation = bool(eso_compensation)
+        self.observer = ExtendedStateObserver(model, observer_gains or ObserverGains())
+        nv = model.nv
+        self._k10 = broadcast("k10", gains.k10, nv)
+        self._k20 = broadcast("k20", gains.k20, nv)
+        self._k11 = broadcast("k11", gains.k11, nv)
+        self._k21 = broadcast("k21", gains.k21, nv)
+        self._s1, self._s2 = funnel.sigmas(nv)
+        self._fractional = gains.fractional
+
+    @property
+    def fractional(self) -> bool:
+        """True for the finite-time law (non-zero K11 or K21)."""
+        return self._fractional
+
+    def control(self, t: float, q: np.ndarray, v: np.ndarray, reference_position: np.ndarray,
+                reference: ReferenceSample, x3_hat: np.ndarray, terms=None) -> ControlSample:
+        """Evaluate (31)–(33)/(45) at one time.
+
+        Args:
+            t: time [s].
+            q: measured configuration, shape (nq,).
+            v: measured velocity x2, shape (nv,) [rad/s].
+            reference_position: q_d(t), shape (nq,).
+            reference: ẋd, ẍd (and δ) at t.
+            x3_hat: ESO estimate x̂3, shape (nv,) [rad/s²].
+            terms: precomputed DynamicsTerms of the controller model at (q, v), or None.
+        """
+        m = self.model
+        g = self.gains
+        if terms is None:
+            terms = m._dynamics_terms(q, v)
+        M, C, G = terms.mass_matrix, terms.coriolis_matrix, terms.gravity
+        e1 = q - reference_position if m.is_euclidean else m.difference(reference_position, q)
+        xd_dot, xd_ddot = reference.velocity, reference.acceleration
+        s1, s2, f = self._s1, self._s2, self.funnel
+        mu, mu_dot, mu_ddot = f.mu_derivatives(t)
+        inside = (e1 > -s1 * mu) & (e1 < s2 * mu)
+        e = e1 if inside.all() else f.clip_inside(e1, mu, s1, s2)  # exit rule (funnel.py)
+        r = mu_dot / mu
+        r_dot = (mu_ddot * mu - mu_dot * mu_dot) / (mu * mu)
+        a = e + s1 * mu
+        b = s2 * mu - e
+        ssum = s1 + s2
+        z = 0.5 * np.log(a / b)                       # (24)
+        H = 0.5 * ssum * mu / (a * b)                 # (29)
+        h_inv = 2.0 * a * b / (ssum * mu)
+        e_dot = v - xd_dot
+        z_dot = H * (e_dot - r * e)                   # = H x2 + Ψ (28)
+        # φ(z) = K10 z + K11 sig_ε(z)^β and its time derivative.
+        phi = self._k10 * z
+        phi_dot = self._k10 * z_dot
+        if self._fractional:
+            sz, dsz = smooth_sig(z, g.beta, g.smoothing)
+            phi = phi + self._k11 * sz
+            phi_dot = phi_dot + self._k11 * dsz * z_dot
+        alpha1 = xd_dot + r * e - h_inv * phi         # (32), Ψ expanded
+        a_dot = e_dot + s1 * mu_dot
+        b_dot = s2 * mu_dot - e_dot
+        h_inv_dot = (2.0 / ssum) * ((a_dot * b + a * b_dot) / mu - a * b * mu_dot / (mu * mu))
+        alpha1_dot = xd_ddot + r_dot * e + r * e_dot - h_inv_dot * phi - h_inv * phi_dot
+        e2 = v - alpha1                               # (31)
+        feedback = -H * z - self._k20 * e2
+        if self._fractional:
+            feedback = feedback - self._k21 * sig(e2, g.beta)
+        accel = alpha1_dot - x3_hat if self.eso_compensation else alpha1_dot
+        u = feedback + C @ alpha1 + G + M @ accel     # (33) / (45) / (54) / (55)
+        return ControlSample(u, e1, z, H, alpha1, alpha1_dot, e2, inside)
+
+
+@dataclass(frozen=True)
+class GainSet:
+    """One set of gains for all three controllers, respecting Remark 7.
+
+    BC (54) uses (k10, k20); BCESO (55) inherits them and adds the ESO;
+    FTBCESO (45) keeps BCESO's and adds (k11, k21, beta). The funnel is
+    shared. Build the controllers with :meth:`controller`.
+
+    Attributes:
+        k10, k20: BC gains (per joint or scalar).
+        k11, k21, beta: FTBCESO's fractional terms.
+        eso_bandwidth: ω of the ESO [rad/s].
+        funnel: the performance funnel.
+        smoothing: ε of sig_ε.
+    """
+
+    k10: np.ndarray | float = 10.0
+    k20: np.ndarray | float = 10.0
+    k11: np.ndarray | float = 2.0
+    k21: np.ndarray | float = 2.0
+    beta: float = 0.5
+    eso_bandwidth: np.ndarray | float = 50.0
+    funnel: Funnel = field(default_factory=Funnel)
+    smoothing: float = 1e-3
+
+    def __post_init__(self):
+        # Validate eagerly so a bad gain fails where it is written.
+        self.gains("ftbceso")
+        ObserverGains(self.eso_bandwidth)
+        if not isinstance(self.funnel, Funnel):
+            raise InvalidParameter(f"funnel must be a Funnel, got {type(self.funnel).__name__}.")
+
+    def gains(self, kind: str) -> BacksteppingGains:
+        """The BacksteppingGains of "bc", "bceso" or "ftbceso"."""
+        kind = _check_kind(kind)
+        if kind == "ftbceso":
+            return BacksteppingGains(self.k10, self.k20, self.k11, self.k21, self.beta,
+                                     self.smoothing)
+        return BacksteppingGains(self.k10, self.k20, 0.0, 0.0, self.beta, self.smoothing)
+
+    def controller(self, kind: str, model) -> BacksteppingController:
+        """Build BC, BCESO or FTBCESO for ``model``."""
+        kind = _check_kind(kind)
+        for name in ("k10", "k20", "k11", "k21", "eso_bandwidth"):
+            broadcast(name, np.asarray(getattr(self, name), dtype=float), model.nv)
+        return BacksteppingController(
+            model, self.gains(kind), self.funnel,
+            observer_gains=ObserverGains(self.eso_bandwidth),
+            eso_compensation=(kind != "bc"), name=kind)
+
+    def as_dict(self) -> dict:
+        """JSON-friendly view (lists for arrays)."""
+        def conv(x):
+            return np.asarray(x).tolist()
+        f = self.funnel
+        return {"k10": conv(self.k10), "k20": conv(self.k20), "k11": conv(self.k11),
+                "k21": conv(self.k21), "beta": self.beta,
+                "eso_bandwidth": conv(self.eso_bandwidth), "smoothing": self.smoothing,
+                "funnel": {"mu0": f.mu0, "mu_inf": f.mu_inf, "decay": f.decay,
+                           "sigma_lower": conv(f.sigma_lower),
+                           "sigma_upper": conv(f.sigma_upper)}}
+
+
+def _check_kind(kind: str) -> str:
+    k = str(kind).lower()
+    if k not in CONTROLLER_KINDS:
+        raise InvalidParameter(f"unknown controller '{kind}'; choose one of "
+                               + ", ".join(CONTROLLER_KINDS) + ".")
+    return k

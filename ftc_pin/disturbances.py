@@ -1,0 +1,87 @@
+"""External disturbances d(t) of (11) and (50): friction (51) and an end-effector force.
+
+.. math:: d = \\tau_F + J^T F_{ext}, \\qquad \\tau_F = F_v \\dot q + F_c\\,\\mathrm{sign}(\\dot q)
+
+d enters the plant as M q̈ + C q̇ + G + d = τ (11). With the paper's sign
+convention (50), F_ext is the force the end-effector exerts on its
+environment (a load it pushes against); the environment's force on the arm is
+−F_ext. Table 1: F_v = 1 N·m·s/rad, F_c = 0.4 N·m (DESIGN.md §3.9); Section IV:
+F_ext = [5 N, 0] along x from t = 10 s to the end (DESIGN.md §3.3).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._validation import broadcast, per_joint
+from .exceptions import InvalidParameter
+
+_TIME_TOL = 1e-9  # [s]
+
+
+@dataclass(frozen=True)
+class Friction:
+    """Viscous + Coulomb joint friction (51).
+
+    Attributes:
+        viscous: F_v [N·m·s/rad], scalar or per joint (>= 0).
+        coulomb: F_c [N·m], scalar or per joint (>= 0).
+    """
+
+    viscous: np.ndarray | float = 1.0
+    coulomb: np.ndarray | float = 0.4
+
+    def __post_init__(self):
+        object.__setattr__(self, "viscous", per_joint("viscous friction", self.viscous,
+                                                      nonnegative=True, error=InvalidParameter))
+        object.__setattr__(self, "coulomb", per_joint("Coulomb friction", self.coulomb,
+                                                      nonnegative=True, error=InvalidParameter))
+
+    def coefficients(self, nv: int) -> tuple[np.ndarray, np.ndarray]:
+        """(F_v, F_c) broadcast to nv."""
+        return (broadcast("viscous friction", self.viscous, nv, InvalidParameter),
+                broadcast("Coulomb friction", self.coulomb, nv, InvalidParameter))
+
+    def torque(self, v: np.ndarray) -> np.ndarray:
+        """τ_F = F_v v + F_c sign(v), shape (nv,) [N·m]."""
+        fv, fc = self.coefficients(np.asarray(v).size)
+        return fv * v + fc * np.sign(v)
+
+
+@dataclass(frozen=True)
+class ExternalForce:
+    """A constant world-frame force at the end-effector over [onset, end).
+
+    Attributes:
+        force: F_ext, shape (3,) world frame [N]. The paper's planar [F_x, 0]
+            is (F_x, 0, 0) here (its plane is world x-z).
+        onset: start time [s].
+        end: end time [s] (inf: to the end of the run).
+    """
+
+    force: np.ndarray = (5.0, 0.0, 0.0)
+    onset: float = 10.0
+    end: float = np.inf
+
+    def __post_init__(self):
+        f = np.asarray(self.force, dtype=float).reshape(-1).copy()
+        if f.shape != (3,) or not np.all(np.isfinite(f)):
+            raise InvalidParameter(f"force must be a finite 3-vector [N], got {self.force!r}.")
+        f.flags.writeable = False
+        object.__setattr__(self, "force", f)
+        if not (np.isfinite(float(self.onset)) and float(self.onset) >= 0):
+            raise InvalidParameter(f"force onset must be >= 0 s, got {self.onset!r}.")
+        if not float(self.end) > float(self.onset):
+            raise InvalidParameter("force end must come after its onset.")
+        object.__setattr__(self, "onset", float(self.onset))
+        object.__setattr__(self, "end", float(self.end))
+
+    def active(self, t: float) -> bool:
+        """True on [onset, end)."""
+        return self.onset - _TIME_TOL <= t < self.end - _TIME_TOL
+
+    def at(self, t: float) -> np.ndarray:
+        """F_ext(t), shape (3,) [N]."""
+        return np.array(self.force) if self.active(t) else np.zeros(3)

@@ -1,0 +1,211 @@
+"""The fixed-step simulator: plant + actuators + disturbances + ESO, controller held per step.
+
+One loop, the only place that integrates. At each step k (t_k = k·dt):
+
+1. the controller evaluates its law once at (t_k, q_k, v_k, x̂3_k) — its own
+   nominal model gives M, C, G — and the commanded u_k is held over the step;
+2. the actuators turn u_k into the applied τ_k = α ⊙ sat(u_k) + ũ (12)–(13)
+   (then lock-in-place / float / hard-over), also held;
+3. the plant (possibly a different model than the controller's: model
+   mismatch) and the ESO (19) are integrated together over [t_k, t_k + dt]
+   by the chosen Runge–Kutta scheme. At every stage the plant sees
+   M q̈ + C q̇ + G + d = τ with d = F_v q̇ + F_c sign(q̇) + Jᵀ F_ext (50)–(51)
+   at the stage state, and the ESO sees the stage's measured q and the held u.
+
+Recorded with each sample: the true lumped disturbance of (16),
+Δd_k = u_k − (M q̈ + C q̇ + G)_nominal at (q_k, v_k, q̈_k) with the plant's
+actual acceleration q̈_k (this includes any model mismatch), and the ESO's
+estimate −M x̂3.
+
+A non-finite value (or a speed above ``Scenario.max_velocity``) stops the run
+with :class:`~ftc_pin.exceptions.SimulationDiverged`; no result is returned
+for a failed run. Funnel exits are recorded (``outside``) and handled by the
+exit rule of :mod:`ftc_pin.funnel`.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Callable
+
+import numpy as np
+
+from .actuators import Actuators
+from .controllers import BacksteppingController
+from .exceptions import InvalidParameter, SimulationDiverged
+from .integrators import rk_step, tableau
+from .reference import ReferenceSample
+from .result import SimResult
+from .scenario import Scenario
+
+logger = logging.getLogger(__name__)
+
+
+def simulate(controller: BacksteppingController, scenario: Scenario, plant=None, *,
+             progress: Callable[[float], None] | None = None,
+             check_initial_funnel: bool = True) -> SimResult:
+    """Run one closed-loop simulation.
+
+    Args:
+        controller: BC, BCESO or FTBCESO (see :class:`~ftc_pin.controllers.GainSet`).
+        scenario: the :class:`~ftc_pin.scenario.Scenario`.
+        plant: the simulated robot; default: the controller's own model.
+            Must have the same joints as the controller's model.
+        progress: called with the fraction done (0..1) about 100 times.
+        check_initial_funnel: enforce Remark 2 before running.
+
+    Returns:
+        The :class:`~ftc_pin.result.SimResult`.
+
+    Raises:
+        InitialErrorOutsideFunnel: e1(0) outside the funnel (Remark 2).
+        SimulationDiverged: a non-finite value appeared (time, joint, last state).
+        MissingEffortLimits, InvalidParameter, UnknownJoint: bad scenario for this arm.
+    """
+    ctrl_model = controller.model
+    plant = ctrl_model if plant is None else plant
+    if plant.nv != ctrl_model.nv or plant.nq != ctrl_model.nq:
+        raise InvalidParameter(
+            f"plant (nq={plant.nq}, nv={plant.nv}) and controller model "
+            f"(nq={ctrl_model.nq}, nv={ctrl_model.nv}) must have the same joints.")
+    nq, nv = plant.nq, plant.nv
+    names = list(ctrl_model.joint_names)
+    scheme = tableau(scenario.integrator)
+    dt = scenario.dt
+    n = scenario.n_steps
+    times = scenario.times()
+    reference = scenario.reference
+    centre = reference.centre_for(ctrl_model)
+    actuators = Actuators(scenario.saturation.resolve(plant), scenario.faults, names)
+    friction = scenario.friction
+    fv, fc = friction.coefficients(nv) if friction is not None else (None, None)
+    force = scenario.external_force
+    funnel = controller.funnel
+    observer = controller.observer
+    euclidean = plant.is_euclidean
+    neutral = plant.neutral()
+
+    q, v = scenario.initial_state(plant)
+    x1h, x2h, x3h = observer.initial_state(q, v)
+    if check_initial_funnel:
+        ref0 = reference.sample(0.0, nv)
+        qd0 = ctrl_model.integrate(centre, ref0.offset)
+        funnel.check_initial_error(ctrl_model.difference(qd0, q), names)
+
+    # ------------------------------------------------------------ records
+    rec = {
+        "t": times,
+        "q": np.empty((n + 1, nq)), "v": np.empty((n + 1, nv)),
+        "q_ref": np.empty((n + 1, nq)), "v_ref": np.empty((n + 1, nv)),
+        "e": np.empty((n + 1, nv)), "z": np.empty((n + 1, nv)),
+        "u": np.empty((n + 1, nv)), "tau": np.empty((n + 1, nv)),
+        "x_hat": np.empty((n + 1, 3, nv)),
+        "disturbance": np.empty((n + 1, nv)), "disturbance_estimate": np.empty((n + 1, nv)),
+        "mu": funnel.mu(times),
+        "outside": np.empty((n + 1, nv), dtype=bool),
+        "saturated": np.empty((n + 1, nv), dtype=bool),
+    }
+    lower, upper = funnel.bounds(times, nv)
+    rec["lower"], rec["upper"] = lower, upper
+    limits = actuators.limits
+
+    def disturbance(t, qs, vs):
+        d = np.zeros(nv)
+        if friction is not None:
+            d = fv * vs + fc * np.sign(vs)
+        if force is not None and force.active(t):
+            d = d + plant._ee_jacobian(qs)[:3].T @ force.force
+        return d
+
+    def add(y, k, h):
+        qs, x1s, w = y
+        if euclidean:
+            return qs + h * k[:nv], x1s + h * k[nv:2 * nv], w + h * k[2 * nv:]
+        return (plant.integrate(qs, h * k[:nv]), plant.integrate(x1s, h * k[nv:2 * nv]),
+                w + h * k[2 * nv:])
+
+    # The reference is known in advance: sample it once, vectorised.
+    ref_all = reference.sample_many(times, nv)
+    if ctrl_model.is_euclidean:
+        q_ref_all = centre + ref_all.offset
+    else:
+        q_ref_all = np.array([ctrl_model.integrate(centre, d) for d in ref_all.offset])
+
+    actuators.reset()
+    y = (q, x1h, np.concatenate([v, x2h, x3h]))
+    report_every = max(1, n // 100)
+    for k in range(n + 1):
+        t = times[k]
+        q, x1h, w = y
+        v, x2h, x3h = w[:nv], w[nv:2 * nv], w[2 * nv:]
+        ref = ReferenceSample(ref_all.offset[k], ref_all.velocity[k], ref_all.acceleration[k])
+        q_ref = q_ref_all[k]
+        terms = ctrl_model._dynamics_terms(q, v)
+        out = controller.control(t, q, v, q_ref, ref, x3h, terms)
+        u = out.u
+        if not np.all(np.isfinite(u)):
+            _diverged(t, names, u, "commanded torque u", q, v)
+        tau = actuators.applied_torque(t, u)
+
+        def f(ts, ys, u=u, tau=tau):
+            qs, x1s, ws = ys
+            vs = ws[:nv]
+            a = plant._forward_dynamics(qs, vs, tau - disturbance(ts, qs, vs))
+            d1, d2, d3 = observer.derivative(qs, x1s, ws[nv:2 * nv], ws[2 * nv:], u)
+            return np.concatenate([vs, d1, a, d2, d3])
+
+        rec["q"][k] = q
+        rec["v"][k] = v
+        rec["q_ref"][k] = q_ref
+        rec["v_ref"][k] = ref.velocity
+        rec["e"][k] = out.e1
+        rec["z"][k] = out.z
+        rec["u"][k] = u
+        rec["tau"][k] = tau
+        rec["x_hat"][k, 0] = x1h if euclidean else plant.difference(neutral, x1h)
+        rec["x_hat"][k, 1] = x2h
+        rec["x_hat"][k, 2] = x3h
+        rec["disturbance_estimate"][k] = -(terms.mass_matrix @ x3h)
+        rec["outside"][k] = ~out.inside
+        rec["saturated"][k] = np.abs(u) > limits
+
+        if k < n:
+            y, k1 = rk_step(f, t, y, dt, scheme, add)
+            a_k = k1[2 * nv:3 * nv]
+        else:
+            a_k = f(t, y)[2 * nv:3 * nv]
+        rec["disturbance"][k] = u - ctrl_model._inverse_dynamics(q, v, a_k)
+        if k < n:
+            qn, _, wn = y
+            if not (np.all(np.isfinite(wn)) and np.all(np.isfinite(qn))):
+                _diverged(times[k + 1], names, wn[:nv], "velocity", q, v,
+                          extra=qn if not np.all(np.isfinite(qn)) else None)
+            if np.any(np.abs(wn[:nv]) > scenario.max_velocity):
+                j = int(np.argmax(np.abs(wn[:nv])))
+                raise SimulationDiverged(float(times[k + 1]), names[j],
+                                         f"speed above max_velocity={scenario.max_velocity}",
+                                         _state(q, v))
+        if progress is not None and (k % report_every == 0 or k == n):
+            progress(k / n)
+    lo_mask = rec["outside"].any(axis=0)
+    if lo_mask.any():
+        logger.info("%s left the funnel on joints %s", controller.name,
+                    [nm for nm, m in zip(names, lo_mask) if m])
+    return SimResult(arrays=rec, robot=plant.name, controller=controller.name,
+                     joint_names=names, dt=dt, integrator=scheme.name,
+                     metadata={"plant_mass": plant.total_mass,
+                               "controller_model_mass": ctrl_model.total_mass,
+                               "controller_model": ctrl_model.name})
+
+
+def _state(q, v) -> dict:
+    return {"q": np.array2string(np.asarray(q), precision=4),
+            "v": np.array2string(np.asarray(v), precision=4)}
+
+
+def _diverged(t, names, values, quantity, q, v, extra=None):
+    values = np.asarray(values)
+    bad = np.flatnonzero(~np.isfinite(values))
+    j = int(bad[0]) if bad.size else 0
+    raise SimulationDiverged(float(t), names[j] if j < len(names) else "?", quantity,
+                             _state(q, v))
