@@ -39,6 +39,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ._numba import njit
 from ._validation import broadcast, per_joint
 from .exceptions import InvalidGain, InvalidParameter
 from .funnel import Funnel
@@ -179,42 +180,75 @@ class BacksteppingController:
         g = self.gains
         if terms is None:
             terms = m._dynamics_terms(q, v)
-        M, C, G = terms.mass_matrix, terms.coriolis_matrix, terms.gravity
         e1 = q - reference_position if m.is_euclidean else m.difference(reference_position, q)
-        xd_dot, xd_ddot = reference.velocity, reference.acceleration
-        s1, s2, f = self._s1, self._s2, self.funnel
-        mu, mu_dot, mu_ddot = f.mu_derivatives(t)
-        inside = (e1 > -s1 * mu) & (e1 < s2 * mu)
-        e = e1 if inside.all() else f.clip_inside(e1, mu, s1, s2)  # exit rule (funnel.py)
-        r = mu_dot / mu
-        r_dot = (mu_ddot * mu - mu_dot * mu_dot) / (mu * mu)
-        a = e + s1 * mu
-        b = s2 * mu - e
-        ssum = s1 + s2
-        z = 0.5 * np.log(a / b)                       # (24)
-        H = 0.5 * ssum * mu / (a * b)                 # (29)
-        h_inv = 2.0 * a * b / (ssum * mu)
-        e_dot = v - xd_dot
-        z_dot = H * (e_dot - r * e)                   # = H x2 + Ψ (28)
-        # φ(z) = K10 z + K11 sig_ε(z)^β and its time derivative.
-        phi = self._k10 * z
-        phi_dot = self._k10 * z_dot
-        if self._fractional:
-            sz, dsz = smooth_sig(z, g.beta, g.smoothing)
-            phi = phi + self._k11 * sz
-            phi_dot = phi_dot + self._k11 * dsz * z_dot
-        alpha1 = xd_dot + r * e - h_inv * phi         # (32), Ψ expanded
-        a_dot = e_dot + s1 * mu_dot
-        b_dot = s2 * mu_dot - e_dot
-        h_inv_dot = (2.0 / ssum) * ((a_dot * b + a * b_dot) / mu - a * b * mu_dot / (mu * mu))
-        alpha1_dot = xd_ddot + r_dot * e + r * e_dot - h_inv_dot * phi - h_inv * phi_dot
-        e2 = v - alpha1                               # (31)
-        feedback = -H * z - self._k20 * e2
-        if self._fractional:
-            feedback = feedback - self._k21 * sig(e2, g.beta)
-        accel = alpha1_dot - x3_hat if self.eso_compensation else alpha1_dot
-        u = feedback + C @ alpha1 + G + M @ accel     # (33) / (45) / (54) / (55)
+        mu, mu_dot, mu_ddot = self.funnel.mu_derivatives(t)
+        u, z, H, alpha1, alpha1_dot, e2, inside = backstepping_law(
+            e1, v, reference.velocity, reference.acceleration, x3_hat,
+            terms.mass_matrix, terms.coriolis_matrix, terms.gravity,
+            mu, mu_dot, mu_ddot, self._s1, self._s2, self.funnel.exit_margin,
+            self._k10, self._k20, self._k11, self._k21, g.beta, g.smoothing,
+            self._fractional, self.eso_compensation)
         return ControlSample(u, e1, z, H, alpha1, alpha1_dot, e2, inside)
+
+
+@njit(cache=True)
+def backstepping_law(e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, mu_dot, mu_ddot, s1, s2,
+                     exit_margin, k10, k20, k11, k21, beta, eps, fractional, eso_compensation):
+    """The backstepping core, joint by joint (all joint-wise terms are diagonal).
+
+    Implements (24), (29), (32) with Ψ expanded, the analytic α̇1 (module
+    docstring), (31) and (33)/(45)/(54)/(55). Outside the funnel the error is
+    clipped to its interior first (the exit rule of :mod:`ftc_pin.funnel`).
+    Shapes: vectors (nv,), M and C (nv, nv). Returns
+    (u, z, H, α1, α̇1, e2, inside).
+    """
+    n = e1.shape[0]
+    r = mu_dot / mu
+    r_dot = (mu_ddot * mu - mu_dot * mu_dot) / (mu * mu)
+    z = np.empty(n)
+    H = np.empty(n)
+    alpha1 = np.empty(n)
+    accel = np.empty(n)
+    e2 = np.empty(n)
+    feedback = np.empty(n)
+    alpha1_dot = np.empty(n)
+    inside = np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        lo = -s1[i] * mu
+        hi = s2[i] * mu
+        inside[i] = lo < e1[i] < hi
+        e = e1[i]
+        if not inside[i]:  # exit rule
+            width = (s1[i] + s2[i]) * mu
+            e = min(max(e, lo + exit_margin * width), hi - exit_margin * width)
+        a = e + s1[i] * mu
+        b = s2[i] * mu - e
+        ssum = s1[i] + s2[i]
+        z[i] = 0.5 * np.log(a / b)                                   # (24)
+        H[i] = 0.5 * ssum * mu / (a * b)                             # (29)
+        h_inv = 2.0 * a * b / (ssum * mu)
+        e_dot = v[i] - xd_dot[i]
+        z_dot = H[i] * (e_dot - r * e)                               # = H x2 + Ψ (28)
+        phi = k10[i] * z[i]                                          # φ = K10 z + K11 sig_ε(z)
+        phi_dot = k10[i] * z_dot
+        if fractional:
+            s = z[i] * z[i] + eps * eps
+            p = s ** (0.5 * (beta - 1.0))
+            phi += k11[i] * z[i] * p
+            phi_dot += k11[i] * p * (beta * z[i] * z[i] + eps * eps) / s * z_dot
+        alpha1[i] = xd_dot[i] + r * e - h_inv * phi                  # (32)
+        a_dot = e_dot + s1[i] * mu_dot
+        b_dot = s2[i] * mu_dot - e_dot
+        h_inv_dot = (2.0 / ssum) * ((a_dot * b + a * b_dot) / mu - a * b * mu_dot / (mu * mu))
+        alpha1_dot[i] = (xd_ddot[i] + r_dot * e + r * e_dot - h_inv_dot * phi
+                         - h_inv * phi_dot)
+        e2[i] = v[i] - alpha1[i]                                     # (31)
+        feedback[i] = -H[i] * z[i] - k20[i] * e2[i]
+        if fractional:
+            feedback[i] -= k21[i] * abs(e2[i]) ** beta * np.sign(e2[i])
+        accel[i] = alpha1_dot[i] - x3_hat[i] if eso_compensation else alpha1_dot[i]
+    u = feedback + G + C @ alpha1 + M @ accel                        # (33)/(45)/(54)/(55)
+    return u, z, H, alpha1, alpha1_dot, e2, inside
 
 
 @dataclass(frozen=True)

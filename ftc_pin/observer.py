@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._validation import broadcast, per_joint
+from ._numba import njit
 
 
 @dataclass(frozen=True)
@@ -72,13 +73,41 @@ class ExtendedStateObserver:
             x1_hat, x2_hat, x3_hat: observer state.
             u: commanded torque, shape (nv,) [N·m].
         """
+        nv = self.model.nv
+        zero = np.zeros(nv)
+        out = self.stacked_derivative(zero, zero, x1, x1_hat, x2_hat, x3_hat, u)
+        return out[nv:2 * nv], out[3 * nv:4 * nv], out[4 * nv:]
+
+    def stacked_derivative(self, v, a, x1, x1_hat, x2_hat, x3_hat, u) -> np.ndarray:
+        """Plant and ESO derivatives stacked as the simulator's state: [v, x̂1', a, x̂2', x̂3'].
+
+        Args:
+            v, a: the plant's velocity and acceleration, shape (nv,).
+            x1, x1_hat, x2_hat, x3_hat, u: as in :meth:`derivative`.
+
+        Returns:
+            shape (5 nv,).
+        """
         m = self.model
         err = x1 - x1_hat if m.is_euclidean else m.difference(x1_hat, x1)
-        nominal = m._forward_dynamics(x1_hat, x2_hat, u)
-        return (x2_hat + self.sigma1 * err,
-                nominal + x3_hat + self.sigma2 * err,
-                self.sigma3 * err)
+        nominal = m._forward_dynamics(x1_hat, x2_hat, u)      # H(x̂1, x̂2) + B(x̂1) u
+        return _stack(v, a, x2_hat, x3_hat, err, nominal, self.sigma1, self.sigma2,
+                      self.sigma3)
 
     def disturbance_estimate(self, mass_matrix: np.ndarray, x3_hat: np.ndarray) -> np.ndarray:
         """Estimated lumped disturbance Δd̂ = −M x̂3 (x3 = −M⁻¹ Δd), shape (nv,) [N·m]."""
         return -(mass_matrix @ x3_hat)
+
+
+@njit(cache=True)
+def _stack(v, a, x2_hat, x3_hat, err, nominal, s1, s2, s3):
+    """[v, x̂2 + σ1 ẽ, a, nominal + x̂3 + σ2 ẽ, σ3 ẽ] with ẽ = x1 ⊖ x̂1 (19), shape (5 nv,)."""
+    n = v.shape[0]
+    out = np.empty(5 * n)
+    for i in range(n):
+        out[i] = v[i]
+        out[n + i] = x2_hat[i] + s1[i] * err[i]
+        out[2 * n + i] = a[i]
+        out[3 * n + i] = nominal[i] + x3_hat[i] + s2[i] * err[i]
+        out[4 * n + i] = s3[i] * err[i]
+    return out

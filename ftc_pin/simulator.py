@@ -109,20 +109,34 @@ def simulate(controller: BacksteppingController, scenario: Scenario, plant=None,
     rec["lower"], rec["upper"] = lower, upper
     limits = actuators.limits
 
-    def disturbance(t, qs, vs):
-        d = np.zeros(nv)
-        if friction is not None:
-            d = fv * vs + fc * np.sign(vs)
-        if force is not None and force.active(t):
-            d = d + plant._ee_jacobian(qs)[:3].T @ force.force
-        return d
+    has_friction = friction is not None
+    if not has_friction:
+        fv = fc = np.zeros(nv)
+    plant_fd = plant._forward_dynamics
+    plant_jac = plant._ee_jacobian
+    # State layout (one flat vector): [q (nq), x̂1 (nq), v, x̂2, x̂3 (nv each)];
+    # its derivative: [q̇, x̂1', v̇, x̂2', x̂3'] (nv each; q̇ = v in the tangent space).
+    iq, ix1, iv, ix2, ix3 = 0, nq, 2 * nq, 2 * nq + nv, 2 * nq + 2 * nv
 
-    def add(y, k, h):
-        qs, x1s, w = y
-        if euclidean:
-            return qs + h * k[:nv], x1s + h * k[nv:2 * nv], w + h * k[2 * nv:]
-        return (plant.integrate(qs, h * k[:nv]), plant.integrate(x1s, h * k[nv:2 * nv]),
-                w + h * k[2 * nv:])
+    def f(ts, ys, u, tau):
+        qs, x1s = ys[iq:ix1], ys[ix1:iv]
+        vs, x2s, x3s = ys[iv:ix2], ys[ix2:ix3], ys[ix3:]
+        d = fv * vs + fc * np.sign(vs) if has_friction else 0.0   # (51)
+        if force is not None and force.active(ts):
+            d = d + plant_jac(qs)[:3].T @ force.force               # (50)
+        a = plant_fd(qs, vs, tau - d)                               # plant (11)
+        return observer.stacked_derivative(vs, a, qs, x1s, x2s, x3s, u)  # ESO (19)
+
+    if euclidean:
+        def add(ys, k, h):
+            return ys + h * k
+    else:
+        def add(ys, k, h):
+            out = np.empty_like(ys)
+            out[iq:ix1] = plant.integrate(ys[iq:ix1], h * k[:nv])
+            out[ix1:iv] = plant.integrate(ys[ix1:iv], h * k[nv:2 * nv])
+            out[iv:] = ys[iv:] + h * k[2 * nv:]
+            return out
 
     # The reference is known in advance: sample it once, vectorised.
     ref_all = reference.sample_many(times, nv)
@@ -132,32 +146,22 @@ def simulate(controller: BacksteppingController, scenario: Scenario, plant=None,
         q_ref_all = np.array([ctrl_model.integrate(centre, d) for d in ref_all.offset])
 
     actuators.reset()
-    y = (q, x1h, np.concatenate([v, x2h, x3h]))
+    y = np.concatenate([q, x1h, v, x2h, x3h])
     report_every = max(1, n // 100)
     for k in range(n + 1):
         t = times[k]
-        q, x1h, w = y
-        v, x2h, x3h = w[:nv], w[nv:2 * nv], w[2 * nv:]
+        q, x1h = y[iq:ix1], y[ix1:iv]
+        v, x2h, x3h = y[iv:ix2], y[ix2:ix3], y[ix3:]
         ref = ReferenceSample(ref_all.offset[k], ref_all.velocity[k], ref_all.acceleration[k])
-        q_ref = q_ref_all[k]
         terms = ctrl_model._dynamics_terms(q, v)
-        out = controller.control(t, q, v, q_ref, ref, x3h, terms)
+        out = controller.control(t, q, v, q_ref_all[k], ref, x3h, terms)
         u = out.u
         if not np.all(np.isfinite(u)):
             _diverged(t, names, u, "commanded torque u", q, v)
         tau = actuators.applied_torque(t, u)
 
-        def f(ts, ys, u=u, tau=tau):
-            qs, x1s, ws = ys
-            vs = ws[:nv]
-            a = plant._forward_dynamics(qs, vs, tau - disturbance(ts, qs, vs))
-            d1, d2, d3 = observer.derivative(qs, x1s, ws[nv:2 * nv], ws[2 * nv:], u)
-            return np.concatenate([vs, d1, a, d2, d3])
-
         rec["q"][k] = q
         rec["v"][k] = v
-        rec["q_ref"][k] = q_ref
-        rec["v_ref"][k] = ref.velocity
         rec["e"][k] = out.e1
         rec["z"][k] = out.z
         rec["u"][k] = u
@@ -165,28 +169,38 @@ def simulate(controller: BacksteppingController, scenario: Scenario, plant=None,
         rec["x_hat"][k, 0] = x1h if euclidean else plant.difference(neutral, x1h)
         rec["x_hat"][k, 1] = x2h
         rec["x_hat"][k, 2] = x3h
-        rec["disturbance_estimate"][k] = -(terms.mass_matrix @ x3h)
         rec["outside"][k] = ~out.inside
-        rec["saturated"][k] = np.abs(u) > limits
 
         if k < n:
-            y, k1 = rk_step(f, t, y, dt, scheme, add)
-            a_k = k1[2 * nv:3 * nv]
+            y_next, k1 = rk_step(lambda ts, ys: f(ts, ys, u, tau), t, y, dt, scheme, add)
         else:
-            a_k = f(t, y)[2 * nv:3 * nv]
-        rec["disturbance"][k] = u - ctrl_model._inverse_dynamics(q, v, a_k)
+            k1 = f(t, y, u, tau)
+        a_k = k1[2 * nv:3 * nv]
+        # Δd of (16) with the nominal model's M, C, G at (q_k, v_k) and the true q̈_k.
+        rec["disturbance"][k] = u - (terms.mass_matrix @ a_k + terms.coriolis_matrix @ v
+                                     + terms.gravity)
+        rec["disturbance_estimate"][k] = -(terms.mass_matrix @ x3h)
         if k < n:
-            qn, _, wn = y
-            if not (np.all(np.isfinite(wn)) and np.all(np.isfinite(qn))):
-                _diverged(times[k + 1], names, wn[:nv], "velocity", q, v,
-                          extra=qn if not np.all(np.isfinite(qn)) else None)
-            if np.any(np.abs(wn[:nv]) > scenario.max_velocity):
-                j = int(np.argmax(np.abs(wn[:nv])))
+            if not np.all(np.isfinite(y_next)):
+                parts = (("joint position q", y_next[iq:ix1]), ("ESO estimate x̂1", y_next[ix1:iv]),
+                         ("joint velocity v", y_next[iv:ix2]), ("ESO estimate x̂2", y_next[ix2:ix3]),
+                         ("ESO estimate x̂3", y_next[ix3:]))
+                label, values = next((lab, val) for lab, val in parts
+                                     if not np.all(np.isfinite(val)))
+                _diverged(times[k + 1], names, values if values.size == nv else values[:nv],
+                          label, q, v)
+            v_next = y_next[iv:ix2]
+            if np.abs(v_next).max() > scenario.max_velocity:
+                j = int(np.argmax(np.abs(v_next)))
                 raise SimulationDiverged(float(times[k + 1]), names[j],
-                                         f"speed above max_velocity={scenario.max_velocity}",
+                                         f"speed above max_velocity={scenario.max_velocity} rad/s",
                                          _state(q, v))
+            y = y_next
         if progress is not None and (k % report_every == 0 or k == n):
             progress(k / n)
+    rec["q_ref"][:] = q_ref_all
+    rec["v_ref"][:] = ref_all.velocity
+    rec["saturated"][:] = np.abs(rec["u"]) > limits
     lo_mask = rec["outside"].any(axis=0)
     if lo_mask.any():
         logger.info("%s left the funnel on joints %s", controller.name,
@@ -203,9 +217,10 @@ def _state(q, v) -> dict:
             "v": np.array2string(np.asarray(v), precision=4)}
 
 
-def _diverged(t, names, values, quantity, q, v, extra=None):
+def _diverged(t, names, values, quantity, q, v):
     values = np.asarray(values)
     bad = np.flatnonzero(~np.isfinite(values))
     j = int(bad[0]) if bad.size else 0
     raise SimulationDiverged(float(t), names[j] if j < len(names) else "?", quantity,
                              _state(q, v))
+

@@ -1,8 +1,8 @@
 """Off-screen rendering of arm poses: PNG snapshots, a self-contained replay page, contact sheets.
 
 The scene is a meshcat scene built without a meshcat server: the commands that
-``meshcat.Visualizer`` would send are recorded and embedded, with meshcat's
-inlined JavaScript, into one static HTML page. One headless Chromium is launched
+``meshcat.Visualizer`` would send are built (or recorded) in Python and
+embedded, with meshcat's JavaScript, into one static HTML page. One headless Chromium is launched
 per call and driven over the DevTools protocol on a pipe
 (``--remote-debugging-pipe``: no TCP port, no server process); the page steps
 through the poses and returns each frame from the WebGL canvas, so rendering
@@ -12,7 +12,11 @@ SwiftShader (DESIGN.md §4).
 Geometry:
 
 * arms with visual geometry (example-robot-data arms, URDFs with meshes) are
-  drawn with their meshes, loaded by Pinocchio's ``MeshcatVisualizer``;
+  drawn with their meshes: Collada (.dae) files are read here into binary
+  triangle meshes, one per material (meshcat 0.3.2's own DAE path is slow
+  and drops multi-material parts, e.g. most of the UR5), checked against the
+  vertices Pinocchio loaded; other meshes and primitives go through
+  Pinocchio's ``MeshcatVisualizer`` loader;
 * arms without (the paper's point-mass 2-link URDF) are drawn with simple
   geometry computed from Pinocchio kinematics: a cylinder per link between
   consecutive joint origins (and to the end-effector frame), a short cylinder
@@ -30,6 +34,7 @@ from __future__ import annotations
 
 import base64
 import fcntl
+import functools
 import io
 import json
 import logging
@@ -40,6 +45,7 @@ import signal
 import subprocess
 import tempfile
 import time
+import uuid
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -57,6 +63,7 @@ __all__ = [
     "auto_camera",
     "contact_sheet",
     "find_browser",
+    "render_html",
     "render_poses",
     "snapshot",
     "write_replay_html",
@@ -70,6 +77,7 @@ _INSTALL_HINT = (
     f"{BROWSER_ENV}=/path/to/chrome"
 )
 _GEOMETRIES = ("auto", "visual", "simple")
+DEFAULT_BACKGROUND = (0.84, 0.87, 0.91)  # light blue-grey: white (Panda) and dark arms show
 _ROOT = "robot"  # meshcat node under which the arm lives: /meshcat/robot/...
 _LINK_RGBA = (0.93, 0.55, 0.18, 1.0)
 _JOINT_RGBA = (0.25, 0.27, 0.32, 1.0)
@@ -105,6 +113,35 @@ class Camera:
             raise InvalidParameter(f"Camera.fov must be in (1, 170) degrees, got {self.fov!r}.")
         if np.linalg.norm(np.subtract(self.position, self.target)) < 1e-9:
             raise InvalidParameter("Camera.position and Camera.target coincide: move the camera.")
+
+    def project(self, points, size: tuple[int, int]) -> np.ndarray:
+        """Pixel coordinates of world points in an image of ``size``.
+
+        Args:
+            points: world points [m], shape (k, 3) or (3,).
+            size: image (width, height) [px].
+
+        Returns:
+            (column, row) of each point, x to the right and y down from the
+            top-left corner [px], shape (k, 2); NaN for points behind the camera.
+        """
+        p = np.atleast_2d(np.asarray(points, dtype=float))
+        eye, target = np.asarray(self.position), np.asarray(self.target)
+        forward = (target - eye) / np.linalg.norm(target - eye)
+        right = np.cross(forward, [0.0, 0.0, 1.0])
+        right = right / np.linalg.norm(right) if np.linalg.norm(right) > 1e-9 else \
+            np.array([1.0, 0.0, 0.0])
+        up = np.cross(right, forward)
+        rel = p - eye
+        depth = rel @ forward
+        tan_v = np.tan(np.deg2rad(self.fov) / 2)
+        w, h = size
+        with np.errstate(divide="ignore", invalid="ignore"):
+            col = w / 2 * (1 + (rel @ right) / depth / (tan_v * w / h))
+            row = h / 2 * (1 - (rel @ up) / depth / tan_v)
+        out = np.stack([col, row], axis=1)
+        out[depth <= 0] = np.nan
+        return out
 
     def _to_js(self, scale: float) -> dict:
         return {"position": list(self.position), "target": list(self.target),
@@ -153,17 +190,18 @@ def _fit_camera(points: np.ndarray, size: tuple[int, int], fov: float,
     tan_v = np.tan(np.deg2rad(fov) / 2) * (1 - 2 * margin)
     tan_h = tan_v * size[0] / size[1]
     target = 0.5 * (points.min(axis=0) + points.max(axis=0))
-    dist = 1.0
-    for _ in range(4):  # centre the projected extents, then fit the distance
+    for it in range(4):  # fit the distance, centre the projected extents, repeat
         rel = points - target
         x, y, z = rel @ right, rel @ cam_up, rel @ d
+        # every point inside the frustum: |x| <= tan_h (dist - z), same for y
         dist = max(float(np.max(z + np.abs(x) / tan_h)), float(np.max(z + np.abs(y) / tan_v)),
                    1e-3)
+        if it == 3:
+            break
         depth = dist - z
         u, v = x / depth, y / depth
-        shift_u = 0.5 * (u.max() + u.min())
-        shift_v = 0.5 * (v.max() + v.min())
-        target = target + (right * shift_u + cam_up * shift_v) * float(np.median(depth))
+        shift = right * 0.5 * (u.max() + u.min()) + cam_up * 0.5 * (v.max() + v.min())
+        target = target + shift * float(np.median(depth))
     return Camera(position=tuple(target + dist * d), target=tuple(target), fov=fov)
 
 
@@ -208,13 +246,12 @@ class _RecordingWindow:
 class _Node:
     """One rigid object of the scene: its meshcat path and how to place it at q."""
 
-    path: str
-    # placement(data, geom_data) -> 4x4 homogeneous transform of the object (may include scale)
-    kind: str  # "geom" (visual geometry object) or "link"/"joint"/"mass" (simple geometry)
-    index: int
-    local: pin.SE3  # placement relative to the parent joint (simple geometry)
-    scale: np.ndarray  # (3,)
-    corners: np.ndarray  # (8, 3) local bounding box corners, for framing
+    path: str  # meshcat node whose transform is set per pose
+    kind: str  # "geom" (a visual geometry object) or "link"/"joint"/"mass" (simple geometry)
+    index: int  # geometry id ("geom") or parent joint id (simple geometry)
+    local: pin.SE3  # placement in the parent joint's frame (simple geometry)
+    scale: np.ndarray  # mesh scale, shape (3,)
+    corners: np.ndarray  # points of the object in its own frame, for framing, shape (k, 3)
 
 
 class _Scene:
@@ -273,6 +310,30 @@ def _box_corners(lo, hi) -> np.ndarray:
                      for z in (lo[2], hi[2])])
 
 
+def _directions(n: int = 64) -> np.ndarray:
+    """n unit vectors spread evenly over the sphere (Fibonacci lattice), shape (n, 3)."""
+    k = np.arange(n) + 0.5
+    z = 1 - 2 * k / n
+    phi = np.pi * (1 + 5**0.5) * k
+    r = np.sqrt(1 - z**2)
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+
+
+def _extreme_points(geometry) -> np.ndarray:
+    """A few points of a coal geometry's hull (its extremes along 64 directions), shape (k, 3).
+
+    They frame the camera far more tightly than the bounding-box corners.
+    """
+    try:
+        vertices = np.asarray(geometry.vertices(), dtype=float).reshape(-1, 3)
+    except (AttributeError, TypeError, RuntimeError):
+        vertices = np.zeros((0, 3))
+    if len(vertices) == 0:
+        geometry.computeLocalAABB()
+        return _box_corners(geometry.aabb_local.min_, geometry.aabb_local.max_)
+    return vertices[np.unique(np.argmax(vertices @ _directions().T, axis=0))]
+
+
 def _build_scene(robot, geometry: str) -> _Scene:
     if geometry not in _GEOMETRIES:
         raise InvalidParameter(f"geometry must be one of {_GEOMETRIES}, got {geometry!r}.")
@@ -288,30 +349,49 @@ def _build_scene(robot, geometry: str) -> _Scene:
     return _simple_scene(robot)
 
 
-def _visual_scene(robot) -> _Scene:
+def _pinocchio_loader(robot):
+    """Pinocchio's meshcat loader, recording into a window (imported only when needed: slow)."""
     import meshcat
     from pinocchio.visualize import MeshcatVisualizer
 
     window = _RecordingWindow()
     viz = MeshcatVisualizer(robot.model, None, robot.visual_model)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        viz.initViewer(viewer=meshcat.Visualizer(window=window))
-        viz.loadViewerModel(rootNodeName=_ROOT)
-    for w in caught:
-        logger.warning("%s: %s", robot.name, w.message)
-    commands = [c for c in window.commands if c["type"] != "set_transform"]
-    loaded = {c["path"] for c in commands if c["type"] == "set_object"}
-    nodes = []
+    viz.initViewer(viewer=meshcat.Visualizer(window=window))
+    viz.viewerRootNodeName = _ROOT
+    viz.viewerVisualGroupName = f"{_ROOT}/visuals"
+    return viz, window
+
+
+def _visual_scene(robot) -> _Scene:
+    nodes, objects = [], []
+    viz = window = None
     for gid, geom in enumerate(robot.visual_model.geometryObjects):
         path = f"/meshcat/{_ROOT}/visuals/{geom.name}"
-        if path not in loaded:
-            continue
-        g = geom.geometry
-        g.computeLocalAABB()
-        corners = _box_corners(g.aabb_local.min_, g.aabb_local.max_)
+        parts = _collada_parts(geom) if geom.meshPath.lower().endswith(".dae") else None
+        if parts is not None:
+            for k, (vertices, normals, faces, color) in enumerate(parts):
+                objects.append({"type": "set_object", "path": f"{path}/part{k}",
+                                "object": _mesh_object(vertices, normals, faces, color)})
+        else:  # STL, OBJ, primitives, or a DAE this reader does not handle: Pinocchio's loader
+            if viz is None:
+                viz, window = _pinocchio_loader(robot)
+            before = len(window.commands)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                viz.loadViewerGeometryObject(geom, pin.GeometryType.VISUAL)
+            for w in caught:
+                logger.warning("%s, %s: %s", robot.name, geom.name, w.message)
+            added = [c for c in window.commands[before:] if c["type"] == "set_object"]
+            for command in added:
+                obj = command.get("object", {}).get("object", {})
+                if obj.get("type") == "_meshfile_object" and obj.get("format") == "dae":
+                    obj["data"] = _split_dae_materials(obj["data"])
+            if not added:
+                continue
+            objects.extend(added)
         nodes.append(_Node(path, "geom", gid, pin.SE3.Identity(),
-                           np.asarray(geom.meshScale, float).copy(), corners))
+                           np.asarray(geom.meshScale, float).copy(),
+                           _extreme_points(geom.geometry)))
     if not nodes:
         raise RenderError(f"none of the visual meshes of '{robot.name}' could be loaded "
                           "(see the warnings above): check the mesh files, or pass "
@@ -319,7 +399,313 @@ def _visual_scene(robot) -> _Scene:
     scale = float(np.ptp(_Scene(robot, [], nodes, "visual", 1.0)
                          .sample_points(robot.home[None, :]), axis=0).max())
     logger.debug("%s: %d visual meshes", robot.name, len(nodes))
-    return _Scene(robot, commands, nodes, "visual", max(scale, 1e-3))
+    return _Scene(robot, objects, nodes, "visual", max(scale, 1e-3))
+
+
+# --- Collada (.dae) meshes -----------------------------------------------------------
+#
+# meshcat 0.3.2 parses a DAE in the browser (slow for big meshes: ~2 s for the UR5 on
+# software WebGL) and, merging it, drops every geometry that has several materials (most
+# of the UR5). So DAE files are read here into binary triangle meshes, one per material,
+# and checked against the vertices Pinocchio (coal/assimp) loaded from the same file.
+
+_COLLADA_NS = "http://www.collada.org/2005/11/COLLADASchema"
+_PRIMITIVES = ("triangles", "polylist", "polygons", "trifans", "tristrips", "lines",
+               "linestrips")
+_DEFAULT_RGB = (0.7, 0.7, 0.7)
+
+
+def _collada_parts(geom) -> list | None:
+    """Meshes of a DAE visual, one per colour, in the file's frame; None if unsupported.
+
+    Returns a list of (vertices (n, 3) float32, normals (n, 3) float32 or None,
+    faces (m, 3) uint32, rgb (3,)); None when the file uses features this reader
+    does not handle or its geometry does not match what Pinocchio loaded.
+    """
+    path = Path(geom.meshPath)
+    try:
+        stat = path.stat()
+        parts = _read_collada(str(path), stat.st_mtime_ns, stat.st_size)
+    except (OSError, SyntaxError, ValueError, KeyError, IndexError, AttributeError,
+            TypeError) as exc:  # SyntaxError: ElementTree.ParseError
+        logger.info("%s: DAE reader fell back to meshcat's (%s)", path.name, exc)
+        return None
+    if not parts:
+        return None
+    try:  # same geometry as coal loaded (scaled by meshScale)?
+        ref = np.asarray(geom.geometry.vertices(), dtype=float).reshape(-1, 3)
+    except (AttributeError, TypeError, RuntimeError):
+        ref = np.zeros((0, 3))
+    if len(ref):
+        mine = np.concatenate([v for v, _, _, _ in parts]) * np.asarray(geom.meshScale)
+        lo, hi = ref.min(axis=0), ref.max(axis=0)
+        tol = 0.02 * float(np.linalg.norm(hi - lo)) + 1e-5
+        if (np.abs(mine.min(axis=0) - lo).max() > tol
+                or np.abs(mine.max(axis=0) - hi).max() > tol):
+            logger.info("%s: DAE geometry differs from Pinocchio's; using meshcat's reader",
+                        path.name)
+            return None
+    if geom.overrideMaterial:  # the URDF's <material> wins, as in Pinocchio's viewer
+        rgb = tuple(float(c) for c in geom.meshColor[:3])
+        parts = [(v, n, f, rgb) for v, n, f, _ in parts]
+    return parts
+
+
+@functools.lru_cache(maxsize=64)
+def _read_collada(path: str, mtime_ns: int, size: int) -> list:
+    """Parse a DAE into per-colour triangle meshes (cached on path, mtime and size)."""
+    from xml.etree import ElementTree as ET
+
+    ns = "{" + _COLLADA_NS + "}"
+    root = ET.parse(path).getroot()
+    if root.tag != ns + "COLLADA":
+        raise ValueError("not a COLLADA 1.4 document")
+
+    def floats(el) -> np.ndarray:
+        return np.array((el.text or "").split(), dtype=float)
+
+    # materials -> diffuse colour
+    colours = {}
+    for effect in root.iter(ns + "effect"):
+        rgb = _DEFAULT_RGB
+        for shading in effect.iter():
+            if shading.tag[len(ns):] in ("phong", "lambert", "blinn", "constant"):
+                colour = shading.find(f"{ns}diffuse/{ns}color")
+                if colour is None:
+                    colour = shading.find(f"{ns}emission/{ns}color")
+                if colour is not None:
+                    rgb = tuple(np.clip(floats(colour)[:3], 0.0, 1.0))
+        colours[effect.get("id")] = rgb
+    materials = {}
+    for material in root.iter(ns + "material"):
+        inst = material.find(ns + "instance_effect")
+        url = "" if inst is None else inst.get("url", "").lstrip("#")
+        materials[material.get("id")] = colours.get(url, _DEFAULT_RGB)
+
+    # geometries -> list of (material symbol, positions (k, 3), normals (k, 3) | None)
+    geometries = {}
+    for geometry in root.iter(ns + "geometry"):
+        mesh = geometry.find(ns + "mesh")
+        if mesh is None:
+            continue
+        sources = {}
+        for src in mesh.findall(ns + "source"):
+            accessor = src.find(f"{ns}technique_common/{ns}accessor")
+            stride = int(accessor.get("stride", "1")) if accessor is not None else 3
+            sources[src.get("id")] = floats(src.find(ns + "float_array")).reshape(-1, stride)
+        vertex_inputs = {}
+        for vertices in mesh.findall(ns + "vertices"):
+            for inp in vertices.findall(ns + "input"):
+                vertex_inputs[(vertices.get("id"), inp.get("semantic"))] = \
+                    inp.get("source").lstrip("#")
+        prims = []
+        for prim in mesh:
+            kind = prim.tag[len(ns):]
+            if kind in ("lines", "linestrips"):
+                continue
+            if kind not in ("triangles", "polylist", "polygons"):
+                if kind in _PRIMITIVES:
+                    raise ValueError(f"unsupported primitive <{kind}>")
+                continue
+            inputs = prim.findall(ns + "input")
+            stride = max(int(i.get("offset", "0")) for i in inputs) + 1
+            chunks = [np.array((p.text or "").split(), dtype=np.int64)
+                      for p in prim.findall(ns + "p")]
+            if kind == "triangles":
+                counts = None
+            elif kind == "polylist":
+                counts = np.array(prim.find(ns + "vcount").text.split(), dtype=np.int64)
+            else:
+                counts = np.array([len(c) // stride for c in chunks], dtype=np.int64)
+            idx = np.concatenate(chunks).reshape(-1, stride) if chunks else \
+                np.zeros((0, stride), np.int64)
+            corners = _triangulate(len(idx), counts)  # (m, 3) rows of idx
+            pos = nrm = None
+            for inp in inputs:
+                semantic, source = inp.get("semantic"), inp.get("source").lstrip("#")
+                column = idx[:, int(inp.get("offset", "0"))]
+                if semantic == "VERTEX":
+                    pos = sources[vertex_inputs[(source, "POSITION")]][column][:, :3]
+                    if (source, "NORMAL") in vertex_inputs:
+                        nrm = sources[vertex_inputs[(source, "NORMAL")]][column][:, :3]
+                elif semantic == "NORMAL":
+                    nrm = sources[source][column][:, :3]
+            if pos is None:
+                raise ValueError("a primitive has no VERTEX input")
+            tri = corners.reshape(-1)
+            prims.append((prim.get("material"), pos[tri], None if nrm is None else nrm[tri]))
+        geometries[geometry.get("id")] = prims
+
+    # scene graph -> instances with their world transform and material binding
+    library_nodes = {n.get("id"): n for lib in root.iter(ns + "library_nodes") for n in lib}
+    scene = root.find(f"{ns}scene/{ns}instance_visual_scene")
+    visual_scenes = {v.get("id"): v for v in root.iter(ns + "visual_scene")}
+    top = visual_scenes[scene.get("url").lstrip("#")] if scene is not None else \
+        next(iter(visual_scenes.values()))
+    out: dict[tuple, list] = {}
+
+    def visit(node, parent: np.ndarray, depth: int) -> None:
+        if depth > 32:
+            raise ValueError("node hierarchy too deep")
+        T = parent.copy()
+        for el in node:
+            tag = el.tag[len(ns):]
+            if tag == "matrix":
+                T = T @ floats(el).reshape(4, 4)
+            elif tag == "translate":
+                M = np.eye(4)
+                M[:3, 3] = floats(el)[:3]
+                T = T @ M
+            elif tag == "rotate":
+                a = floats(el)
+                M = np.eye(4)
+                M[:3, :3] = pin.AngleAxis(np.deg2rad(a[3]), a[:3] / np.linalg.norm(a[:3])
+                                          ).matrix()
+                T = T @ M
+            elif tag == "scale":
+                T = T @ np.diag(np.append(floats(el)[:3], 1.0))
+        for el in node:
+            tag = el.tag[len(ns):]
+            if tag == "instance_geometry":
+                binding = {m.get("symbol"): m.get("target", "").lstrip("#")
+                           for m in el.iter(ns + "instance_material")}
+                normal_matrix = np.linalg.inv(T[:3, :3]).T
+                for symbol, pos, nrm in geometries.get(el.get("url", "").lstrip("#"), []):
+                    rgb = materials.get(binding.get(symbol, symbol), _DEFAULT_RGB)
+                    p = pos @ T[:3, :3].T + T[:3, 3]
+                    n = None if nrm is None else nrm @ normal_matrix.T
+                    out.setdefault((tuple(rgb), n is None), []).append((p, n))
+            elif tag == "instance_node":
+                visit(library_nodes[el.get("url", "").lstrip("#")], T, depth + 1)
+            elif tag == "node":
+                visit(el, T, depth + 1)
+
+    for node in top.findall(ns + "node"):
+        visit(node, np.eye(4), 0)
+    parts = []
+    for (rgb, no_normals), chunks in out.items():
+        p = np.concatenate([c[0] for c in chunks])
+        n = None if no_normals else np.concatenate([c[1] for c in chunks])
+        parts.append(_index_corners(p, n) + (rgb,))
+    return parts
+
+
+def _triangulate(n_corners: int, counts: np.ndarray | None) -> np.ndarray:
+    """Corner indices of the triangles of polygons with ``counts`` corners, shape (m, 3)."""
+    if counts is None:
+        return np.arange(n_corners - n_corners % 3).reshape(-1, 3)
+    if counts.sum() != n_corners:
+        raise ValueError("polygon corner counts do not match the index list")
+    if np.all(counts == 3):
+        return np.arange(n_corners).reshape(-1, 3)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    tris = [(s, s + k, s + k + 1) for s, c in zip(starts, counts) for k in range(1, c - 1)]
+    return np.array(tris, dtype=np.int64).reshape(-1, 3)
+
+
+def _index_corners(p: np.ndarray, n: np.ndarray | None):
+    """Merge equal (position, normal) corners: (vertices, normals, faces)."""
+    key = p if n is None else np.concatenate([p, n], axis=1)
+    unique, inverse = np.unique(np.round(key, 6).astype(np.float32), axis=0,
+                                return_inverse=True)
+    vertices = np.ascontiguousarray(unique[:, :3])
+    normals = None
+    if n is not None:
+        normals = unique[:, 3:]
+        norm = np.linalg.norm(normals, axis=1, keepdims=True)
+        normals = np.ascontiguousarray(normals / np.where(norm > 0, norm, 1.0))
+    return vertices, normals, inverse.reshape(-1, 3).astype(np.uint32)
+
+
+_IDENTITY16 = [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+
+
+def _typed(array: np.ndarray, dtype: str, item_size: int) -> dict:
+    """A three.js typed-array attribute, packed as meshcat's msgpack extension."""
+    import umsgpack
+
+    code = {"float32": 0x17, "uint32": 0x16}[dtype]
+    name = {"float32": "Float32Array", "uint32": "Uint32Array"}[dtype]
+    data = np.ascontiguousarray(array, dtype=np.dtype(dtype).newbyteorder("<")).tobytes()
+    return {"itemSize": item_size, "type": name, "array": umsgpack.Ext(code, data),
+            "normalized": False}
+
+
+def _mesh_json(geometry: dict, rgb, shininess: float = 30.0) -> dict:
+    """A three.js Object JSON (what meshcat's set_object takes): one mesh, one Phong colour."""
+    gid, mid = str(uuid.uuid4()), str(uuid.uuid4())
+    material = {"uuid": mid, "type": "MeshPhongMaterial", "color": _rgb_int(rgb),
+                "reflectivity": 0.5, "side": 2, "transparent": False, "opacity": 1.0,
+                "shininess": shininess, "vertexColors": 0}
+    return {"metadata": {"version": 4.5, "type": "Object"},
+            "geometries": [dict(geometry, uuid=gid)], "materials": [material],
+            "object": {"uuid": str(uuid.uuid4()), "type": "Mesh", "geometry": gid,
+                       "material": mid, "matrix": _IDENTITY16}}
+
+
+def _mesh_object(vertices, normals, faces, rgb) -> dict:
+    """A binary triangle mesh: vertices (n, 3), normals (n, 3) or None, faces (m, 3)."""
+    attributes = {"position": _typed(vertices, "float32", 3)}
+    if normals is not None:
+        attributes["normal"] = _typed(normals, "float32", 3)
+    geometry = {"type": "BufferGeometry",
+                "data": {"attributes": attributes, "index": _typed(faces, "uint32", 1)}}
+    return _mesh_json(geometry, rgb)
+
+
+def _split_dae_materials(text: str) -> str:
+    """Give each material of a Collada mesh its own <geometry> (for meshcat's DAE reader).
+
+    meshcat 0.3.2 merges a DAE into one geometry with one material per
+    *geometry*, so a geometry with several materials (UR5, parts of the Panda)
+    loses all of them and is not drawn. Splitting it, and instancing every part
+    where the geometry was instanced, keeps every part and its colour. Returns
+    the text unchanged if nothing needs splitting or the XML is unexpected.
+    """
+    from xml.etree import ElementTree as ET
+
+    ns = "{" + _COLLADA_NS + "}"
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError:
+        return text
+    split: dict[str, list[str]] = {}
+    for library in root.iter(ns + "library_geometries"):
+        for geometry in list(library):
+            mesh = geometry.find(ns + "mesh")
+            if mesh is None or not geometry.get("id"):
+                continue
+            prims = [c for c in mesh if c.tag[len(ns):] in _PRIMITIVES]
+            if len({p.get("material") for p in prims}) < 2:
+                continue
+            gid = geometry.get("id")
+            split[gid] = []
+            for k, prim in enumerate(prims):
+                part = ET.SubElement(library, ns + "geometry",
+                                     {"id": f"{gid}__part{k}", "name": f"{gid}__part{k}"})
+                part_mesh = ET.SubElement(part, ns + "mesh")
+                for child in mesh:
+                    if child.tag[len(ns):] not in _PRIMITIVES or child is prim:
+                        part_mesh.append(child)
+                split[gid].append(f"{gid}__part{k}")
+            library.remove(geometry)
+    if not split:
+        return text
+    for parent in root.iter():
+        for inst in list(parent):
+            if inst.tag != ns + "instance_geometry":
+                continue
+            gid = inst.get("url", "").lstrip("#")
+            if gid not in split:
+                continue
+            position = list(parent).index(inst)
+            parent.remove(inst)
+            for k, part_id in enumerate(split[gid]):
+                clone = ET.fromstring(ET.tostring(inst))
+                clone.set("url", "#" + part_id)
+                parent.insert(position + k, clone)
+    ET.register_namespace("", _COLLADA_NS)
+    return ET.tostring(root, encoding="unicode")
 
 
 def _align_y(direction: np.ndarray) -> np.ndarray:
@@ -329,8 +715,6 @@ def _align_y(direction: np.ndarray) -> np.ndarray:
 
 def _simple_scene(robot) -> _Scene:
     """Cylinders for links and joint axes, spheres for masses, from kinematics at neutral."""
-    import meshcat.geometry as mg
-
     model = robot.model
     data = model.createData()
     q0 = robot.neutral()
@@ -352,9 +736,8 @@ def _simple_scene(robot) -> _Scene:
 
     def add(kind, parent, local, geom, rgba, corners):
         path = f"/meshcat/{_ROOT}/simple/{kind}_{len(nodes)}"
-        material = mg.MeshPhongMaterial(color=_rgb_int(rgba), shininess=40.0)
         objects.append({"type": "set_object", "path": path,
-                        "object": mg.Mesh(geom, material).lower()})
+                        "object": _mesh_json(geom, rgba, shininess=40.0)})
         nodes.append(_Node(path, kind, parent, local, np.ones(3), corners))
 
     for (parent, start, end), length in zip(segments, lengths):
@@ -363,17 +746,18 @@ def _simple_scene(robot) -> _Scene:
         axis = (end - start) / length
         local = pin.SE3(_align_y(axis), 0.5 * (start + end))
         h = 0.5 * length
-        add("link", parent, local, mg.Cylinder(length, r_link), _LINK_RGBA,
+        add("link", parent, local, _cylinder(length, r_link), _LINK_RGBA,
             _box_corners([-r_link, -h, -r_link], [r_link, h, r_link]))
     for jid in range(1, model.njoints):
         joint = model.joints[jid]
         if joint.nv != 1:
             continue
-        S = np.asarray(data.joints[jid].S)[:, 0]  # motion subspace in the joint frame
+        # the joint's own column of its LOCAL Jacobian is its motion subspace S
+        S = pin.getJointJacobian(model, data, jid, pin.LOCAL)[:, joint.idx_v]
         axis = S[3:] if np.linalg.norm(S[3:]) > 1e-9 else S[:3]
         axis = axis / np.linalg.norm(axis)
         r, h = 1.6 * r_link, 1.4 * r_link
-        add("joint", jid, pin.SE3(_align_y(axis), np.zeros(3)), mg.Cylinder(2 * h, r),
+        add("joint", jid, pin.SE3(_align_y(axis), np.zeros(3)), _cylinder(2 * h, r),
             _JOINT_RGBA, _box_corners([-r, -h, -r], [r, h, r]))
     masses = [model.inertias[j].mass for j in range(1, model.njoints)]
     m_max = max(masses) if masses else 0.0
@@ -381,14 +765,22 @@ def _simple_scene(robot) -> _Scene:
         inertia = model.inertias[jid]
         if inertia.mass <= 0 or m_max <= 0:
             continue
-        r = 3.2 * r_link * (inertia.mass / m_max) ** (1 / 3)
-        add("mass", jid, pin.SE3(np.eye(3), inertia.lever.copy()), mg.Sphere(r), _MASS_RGBA,
+        r = 2.6 * r_link * (inertia.mass / m_max) ** (1 / 3)
+        sphere = {"type": "SphereGeometry", "radius": r, "widthSegments": 32,
+                  "heightSegments": 20}
+        add("mass", jid, pin.SE3(np.eye(3), inertia.lever.copy()), sphere, _MASS_RGBA,
             _box_corners([-r] * 3, [r] * 3))
     if not nodes:
         raise RenderError(f"'{robot.name}' has nothing to draw: no visual geometry, no link "
                           "length and no mass. Check the URDF.")
     logger.debug("%s: simple geometry, %d objects", robot.name, len(nodes))
     return _Scene(robot, objects, nodes, "simple", reach)
+
+
+def _cylinder(height: float, radius: float) -> dict:
+    """three.js cylinder along its local y axis."""
+    return {"type": "CylinderGeometry", "radiusTop": radius, "radiusBottom": radius,
+            "height": height, "radialSegments": 40}
 
 
 def _rgb_int(rgba) -> int:
@@ -399,9 +791,12 @@ def _rgb_int(rgba) -> int:
 
 
 def _meshcat_js() -> str:
-    import meshcat
+    import importlib.util
 
-    path = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
+    spec = importlib.util.find_spec("meshcat")  # no import: meshcat's __init__ is slow
+    if spec is None or not spec.submodule_search_locations:
+        raise RenderError("meshcat is not installed: pip install meshcat.")
+    path = Path(list(spec.submodule_search_locations)[0]) / "viewer" / "dist" / "main.min.js"
     if not path.is_file():
         raise RenderError(f"meshcat's viewer JavaScript is missing ({path}): reinstall "
                           "meshcat (pip install --force-reinstall meshcat).")
@@ -415,7 +810,11 @@ def _pack(command: dict) -> str:
 
 
 def _style_commands(background, grid: bool) -> list[dict]:
-    bg = [float(c) for c in background]
+    bg = np.asarray(background, dtype=float)
+    if bg.shape != (3,) or not np.all((bg >= 0) & (bg <= 1)):
+        raise InvalidParameter(f"background must be 3 numbers (R, G, B) in [0, 1], got "
+                               f"{background!r}.")
+    bg = bg.tolist()
     return [
         {"type": "set_property", "path": "/Background", "property": "top_color", "value": bg},
         {"type": "set_property", "path": "/Background", "property": "bottom_color",
@@ -436,8 +835,11 @@ window.ftcPin = (function () {
     cam.fov = c.fov; cam.near = c.near; cam.far = c.far;
     cam.position.set(c.position[0], c.position[2], -c.position[1]);
     viewer.controls.target.set(c.target[0], c.target[2], -c.target[1]);
-    viewer.controls.update();
     cam.updateProjectionMatrix();
+    for (let k = 0; k < 2; k++) {  // lookAt reads matrixWorld: refresh it first
+      viewer.scene.updateMatrixWorld(true);
+      viewer.controls.update();
+    }
     viewer.set_dirty();
   }
   function setSize(w, h) {
@@ -476,9 +878,11 @@ window.ftcPin = (function () {
 """
 
 
-def _page(title: str, commands: list[dict], config: dict) -> str:
-    packed = json.dumps([_pack(c) for c in commands])
-    driver = _DRIVER_JS % {"config": json.dumps(config)}
+def _page(title: str, commands: list[dict], config: dict, antialias: bool = True) -> str:
+    packed = json.dumps([_pack(c) for c in commands])  # base64: nothing to escape
+    # "</" would end the <script> element early (a title with "</script>")
+    driver = _DRIVER_JS % {"config": json.dumps(config).replace("</", "<\\/")}
+    antialias = "true" if antialias else "false"
     return f"""<!DOCTYPE html>
 <html>
 <head><meta charset="utf-8"><title>{_html_escape(title)}</title>
@@ -490,7 +894,12 @@ def _page(title: str, commands: list[dict], config: dict) -> str:
 {_meshcat_js()}
 </script>
 <script>
-var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+var viewer = (function () {{
+  const pane = document.getElementById("meshcat-pane");
+  const renderer = new MeshCat.THREE.WebGLRenderer({{antialias: {antialias}, alpha: true}});
+  pane.appendChild(renderer.domElement);
+  return new MeshCat.Viewer(pane, true, renderer);
+}})();
 (function () {{
   const commands = {packed};
   for (const c of commands) {{
@@ -832,8 +1241,8 @@ def _decode_png(data_url: str) -> np.ndarray:
 
 def render_poses(robot, qs, *, size: tuple[int, int] = (640, 480), camera: Camera | None = None,
                  out_paths: Sequence[str | os.PathLike] | None = None, geometry: str = "auto",
-                 background: Sequence[float] = (1.0, 1.0, 1.0), grid: bool = False,
-                 timeout: float = 60.0) -> list[np.ndarray]:
+                 background: Sequence[float] = DEFAULT_BACKGROUND, grid: bool = False,
+                 antialias: bool = True, timeout: float = 60.0) -> list[np.ndarray]:
     """Render many poses of an arm with one headless browser.
 
     Args:
@@ -846,8 +1255,10 @@ def render_poses(robot, qs, *, size: tuple[int, int] = (640, 480), camera: Camer
         geometry: "auto" (meshes if the model has visual geometry, else simple),
             "visual" (meshes, error if there are none) or "simple" (cylinders
             and spheres from the kinematics).
-        background: RGB colour of the background, each in [0, 1].
-        grid: draw meshcat's floor grid and world axes.
+        background: RGB colour of the (uniform) background, each in [0, 1].
+        grid: draw a 4 m floor grid with 10 cm cells, and the world axes.
+        antialias: multisample anti-aliasing (about twice the render time on
+            software WebGL).
         timeout: limit on each browser step (start, scene load, one frame) [s].
 
     Returns:
@@ -877,7 +1288,12 @@ def render_poses(robot, qs, *, size: tuple[int, int] = (640, 480), camera: Camer
         "size": list(size),
         "title": "",
     }
-    html = _page(robot.name, scene.commands + _style_commands(background, grid), config)
+    style = _style_commands(background, grid)
+    if grid and scene.size_scale < 2.5:
+        # a 4 m grid (software WebGL drops lines that pass behind the camera: keep it small)
+        style.append({"type": "set_property", "path": "/Grid", "property": "scale",
+                      "value": [0.2, 0.2, 0.2]})
+    html = _page(robot.name, scene.commands + style, config, antialias=antialias)
     images = []
     workdir = tempfile.mkdtemp(prefix="ftc_pin_render_")
     try:
@@ -932,7 +1348,7 @@ def snapshot(robot, q, path: str | os.PathLike, size: tuple[int, int] = (640, 48
 
 def write_replay_html(robot, t, qs, path: str | os.PathLike, fps: float = 25.0, *,
                       camera: Camera | None = None, geometry: str = "auto",
-                      background: Sequence[float] = (1.0, 1.0, 1.0), grid: bool = True,
+                      background: Sequence[float] = DEFAULT_BACKGROUND, grid: bool = True,
                       loop: bool = True, title: str | None = None,
                       max_frames: int = 3000) -> Path:
     """Write a self-contained ``replay.html``: a meshcat animation of a whole run.
@@ -1011,6 +1427,49 @@ def write_replay_html(robot, t, qs, path: str | os.PathLike, fps: float = 25.0, 
     logger.info("wrote %s: %d frames over %.3g s, %.1f MB", path, len(times), duration,
                 path.stat().st_size / 1e6)
     return path
+
+
+def render_html(path: str | os.PathLike, *, size: tuple[int, int] = (640, 480),
+                at_time: float | None = None, offline: bool = True,
+                timeout: float = 60.0) -> np.ndarray:
+    """Render a meshcat page (e.g. a ``replay.html``) in headless Chromium.
+
+    Args:
+        path: the HTML file.
+        size: viewport (width, height) [px].
+        at_time: if given, pause the page's animation at this time [s].
+        offline: block the network (Chromium's offline emulation) and fail if
+            the page tries to load anything from it.
+        timeout: limit on each browser step [s].
+
+    Returns:
+        The WebGL canvas, shape (height, width, 3), dtype uint8.
+
+    Raises:
+        RenderError: the page is not a meshcat page, failed, or (offline) tried
+            to reach the network.
+    """
+    path = Path(path).resolve()
+    if not path.is_file():
+        raise RenderError(f"no such page: {path}. Write it first (write_replay_html).")
+    size = _check_size(size)
+    with _Chromium(size, timeout) as browser:
+        if offline:
+            browser.call("Network.emulateNetworkConditions",
+                         {"offline": True, "latency": 0, "downloadThroughput": -1,
+                          "uploadThroughput": -1}, session=True)
+        browser.open(path.as_uri(), "window.viewer !== undefined")
+        seek = "" if at_time is None else \
+            f"viewer.animator.pause(); viewer.animator.seek({float(at_time)!r});"
+        image = _decode_png(browser.evaluate(
+            f"(() => {{ {seek} return viewer.capture_image(); }})()"))
+        requested = [e["params"]["request"]["url"] for e in browser.events
+                     if e["method"] == "Network.requestWillBeSent"]
+    remote = [u for u in requested if not u.startswith(("file:", "data:", "blob:", "about:"))]
+    if offline and remote:
+        raise RenderError(f"{path.name} is not self-contained: it requested "
+                          + ", ".join(remote[:5]) + ". Inline those resources.")
+    return image
 
 
 def contact_sheet(images: Sequence[np.ndarray], labels: Sequence[str],
