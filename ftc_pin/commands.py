@@ -1,3 +1,5 @@
 """Registry of the CLI sub-commands that live beside their code (reproduce, simulate, ...)."""
 
-REGISTRY: list = []
+from . import arm_runs, reproduce
+
+REGISTRY: list = [reproduce.register, arm_runs.register]

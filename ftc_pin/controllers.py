@@ -74,6 +74,11 @@ class BacksteppingGains:
         k21: K21 >= 0, fractional gain on e2 (0 for BC/BCESO).
         beta: β2 in (0, 1), the fractional power.
         smoothing: ε > 0 of sig_ε in α1 (see module docstring).
+        z_weight: Λ > 0 of the cross term −Λ H e_z in u; 1 is the paper's law.
+            It weights V1 = ½ e_zᵀ Λ e_z in the Lyapunov function (40), so the
+            cross terms of (42) still cancel; :mod:`ftc_pin.arms` sets
+            Λ_i = M_ii(home) / (1 kg·m²) so that light wrist joints are not
+            driven by the unscaled H e_z.
     """
 
     k10: np.ndarray | float = 10.0
@@ -82,9 +87,10 @@ class BacksteppingGains:
     k21: np.ndarray | float = 0.0
     beta: float = 0.5
     smoothing: float = 1e-3
+    z_weight: np.ndarray | float = 1.0
 
     def __post_init__(self):
-        for name in ("k10", "k20"):
+        for name in ("k10", "k20", "z_weight"):
             object.__setattr__(self, name, per_joint(name, getattr(self, name), positive=True))
         for name in ("k11", "k21"):
             object.__setattr__(self, name, per_joint(name, getattr(self, name),
@@ -155,6 +161,7 @@ class BacksteppingController:
         self._k20 = broadcast("k20", gains.k20, nv)
         self._k11 = broadcast("k11", gains.k11, nv)
         self._k21 = broadcast("k21", gains.k21, nv)
+        self._z_weight = broadcast("z_weight", gains.z_weight, nv)
         self._s1, self._s2 = funnel.sigmas(nv)
         self._fractional = gains.fractional
 
@@ -186,14 +193,15 @@ class BacksteppingController:
             e1, v, reference.velocity, reference.acceleration, x3_hat,
             terms.mass_matrix, terms.coriolis_matrix, terms.gravity,
             mu, mu_dot, mu_ddot, self._s1, self._s2, self.funnel.exit_margin,
-            self._k10, self._k20, self._k11, self._k21, g.beta, g.smoothing,
+            self._k10, self._k20, self._k11, self._k21, self._z_weight, g.beta, g.smoothing,
             self._fractional, self.eso_compensation)
         return ControlSample(u, e1, z, H, alpha1, alpha1_dot, e2, inside)
 
 
 @njit(cache=True)
 def backstepping_law(e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, mu_dot, mu_ddot, s1, s2,
-                     exit_margin, k10, k20, k11, k21, beta, eps, fractional, eso_compensation):
+                     exit_margin, k10, k20, k11, k21, z_weight, beta, eps, fractional,
+                     eso_compensation):
     """The backstepping core, joint by joint (all joint-wise terms are diagonal).
 
     Implements (24), (29), (32) with Ψ expanded, the analytic α̇1 (module
@@ -243,7 +251,7 @@ def backstepping_law(e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, mu_dot, mu_ddo
         alpha1_dot[i] = (xd_ddot[i] + r_dot * e + r * e_dot - h_inv_dot * phi
                          - h_inv * phi_dot)
         e2[i] = v[i] - alpha1[i]                                     # (31)
-        feedback[i] = -H[i] * z[i] - k20[i] * e2[i]
+        feedback[i] = -z_weight[i] * H[i] * z[i] - k20[i] * e2[i]
         if fractional:
             feedback[i] -= k21[i] * abs(e2[i]) ** beta * np.sign(e2[i])
         accel[i] = alpha1_dot[i] - x3_hat[i] if eso_compensation else alpha1_dot[i]
@@ -265,6 +273,7 @@ class GainSet:
         eso_bandwidth: ω of the ESO [rad/s].
         funnel: the performance funnel.
         smoothing: ε of sig_ε.
+        z_weight: Λ of the cross term (1 = the paper's law; see BacksteppingGains).
     """
 
     k10: np.ndarray | float = 10.0
@@ -275,6 +284,7 @@ class GainSet:
     eso_bandwidth: np.ndarray | float = 50.0
     funnel: Funnel = field(default_factory=Funnel)
     smoothing: float = 1e-3
+    z_weight: np.ndarray | float = 1.0
 
     def __post_init__(self):
         # Validate eagerly so a bad gain fails where it is written.
@@ -288,13 +298,14 @@ class GainSet:
         kind = _check_kind(kind)
         if kind == "ftbceso":
             return BacksteppingGains(self.k10, self.k20, self.k11, self.k21, self.beta,
-                                     self.smoothing)
-        return BacksteppingGains(self.k10, self.k20, 0.0, 0.0, self.beta, self.smoothing)
+                                     self.smoothing, self.z_weight)
+        return BacksteppingGains(self.k10, self.k20, 0.0, 0.0, self.beta, self.smoothing,
+                                 self.z_weight)
 
     def controller(self, kind: str, model) -> BacksteppingController:
         """Build BC, BCESO or FTBCESO for ``model``."""
         kind = _check_kind(kind)
-        for name in ("k10", "k20", "k11", "k21", "eso_bandwidth"):
+        for name in ("k10", "k20", "k11", "k21", "eso_bandwidth", "z_weight"):
             broadcast(name, np.asarray(getattr(self, name), dtype=float), model.nv)
         return BacksteppingController(
             model, self.gains(kind), self.funnel,
@@ -309,6 +320,7 @@ class GainSet:
         return {"k10": conv(self.k10), "k20": conv(self.k20), "k11": conv(self.k11),
                 "k21": conv(self.k21), "beta": self.beta,
                 "eso_bandwidth": conv(self.eso_bandwidth), "smoothing": self.smoothing,
+                "z_weight": conv(self.z_weight),
                 "funnel": {"mu0": f.mu0, "mu_inf": f.mu_inf, "decay": f.decay,
                            "sigma_lower": conv(f.sigma_lower),
                            "sigma_upper": conv(f.sigma_upper)}}

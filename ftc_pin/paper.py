@@ -40,7 +40,7 @@ PAPER_TABLE3 = {
 PAPER_GAINS = GainSet(
     k10=5.0, k20=20.0,                 # BC (54); inherited by BCESO and FTBCESO
     k11=2.0, k21=5.0, beta=0.5,        # FTBCESO's fractional terms (45)
-    eso_bandwidth=30.0,                # ESO (19): σ1 = 3ω, σ2 = 3ω², σ3 = ω³ [rad/s]
+    eso_bandwidth=5.0,                 # ESO (19): σ1 = 3ω, σ2 = 3ω², σ3 = ω³ [rad/s]
     funnel=Funnel(mu0=0.8, mu_inf=0.02, decay=1.0, sigma_lower=1.0, sigma_upper=1.0),
 )
 

@@ -8,6 +8,8 @@ key                           shape           meaning
 ``t``                         (T,)            time [s]
 ``q``                         (T, nq)         joint configuration
 ``v``                         (T, nv)         joint velocity x2 [rad/s]
+``position``                  (T, nv)         q ⊖ neutral: joint angles (= q without continuous joints)
+``position_ref``              (T, nv)         q_d ⊖ neutral
 ``q_ref``                     (T, nq)         reference configuration q_d
 ``v_ref``                     (T, nv)         reference velocity ẋd [rad/s]
 ``e``                         (T, nv)         tracking error e1 = q ⊖ q_d [rad]
@@ -33,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-ARRAY_KEYS = ("t", "q", "v", "q_ref", "v_ref", "e", "z", "u", "tau", "x_hat", "disturbance",
+ARRAY_KEYS = ("t", "q", "v", "position", "position_ref", "q_ref", "v_ref", "e", "z", "u", "tau", "x_hat", "disturbance",
               "disturbance_estimate", "mu", "lower", "upper", "outside", "saturated")
 
 

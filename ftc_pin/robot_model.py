@@ -106,6 +106,7 @@ class RobotModel:
         visual_model: the Pinocchio visual GeometryModel, or None.
         urdf_path: the URDF the model was read from, or None.
         package_dirs: directories used to resolve ``package://`` meshes.
+        locked_joints: names of the joints removed (held at neutral) when loading.
         home: a reference configuration, shape (nq,) (SRDF posture when the
             example-robot-data model has one, else neutral).
     """
@@ -128,6 +129,7 @@ class RobotModel:
         self.visual_model = visual_model
         self.urdf_path = None if urdf_path is None else str(urdf_path)
         self.package_dirs = tuple(str(p) for p in package_dirs)
+        self.locked_joints: tuple[str, ...] = ()
         for joint in model.joints[1:]:
             if joint.shortname() in _FLOATING_JOINTS:
                 raise FloatingBase(name, model.names[joint.id])
@@ -203,11 +205,13 @@ class RobotModel:
             except (RuntimeError, ValueError) as exc:  # meshes missing: dynamics still fine
                 logger.warning("visual geometry of %s not loaded: %s", path, exc)
                 visual = None
-        model, visual, home, candidates = _lock_joints(full, visual, list(locked_joints),
-                                                       home, label)
-        return cls(model, name=label, end_effector=end_effector, visual_model=visual,
-                   urdf_path=path, package_dirs=package_dirs, home=home,
-                   default_end_effector_candidates=candidates)
+        locked_joints = list(locked_joints)
+        model, visual, home, candidates = _lock_joints(full, visual, locked_joints, home, label)
+        robot = cls(model, name=label, end_effector=end_effector, visual_model=visual,
+                    urdf_path=path, package_dirs=package_dirs, home=home,
+                    default_end_effector_candidates=candidates)
+        robot.locked_joints = tuple(locked_joints)
+        return robot
 
     @classmethod
     def from_example(

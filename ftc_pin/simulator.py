@@ -199,6 +199,12 @@ def simulate(controller: BacksteppingController, scenario: Scenario, plant=None,
         if progress is not None and (k % report_every == 0 or k == n):
             progress(k / n)
     rec["q_ref"][:] = q_ref_all
+    if euclidean:
+        rec["position"] = rec["q"] - neutral
+        rec["position_ref"] = q_ref_all - neutral
+    else:
+        rec["position"] = np.array([plant.difference(neutral, qk) for qk in rec["q"]])
+        rec["position_ref"] = np.array([plant.difference(neutral, qk) for qk in q_ref_all])
     rec["v_ref"][:] = ref_all.velocity
     rec["saturated"][:] = np.abs(rec["u"]) > limits
     lo_mask = rec["outside"].any(axis=0)

@@ -1,0 +1,200 @@
+"""The paper's experiment on any arm: a scaled default scenario and gains that carry across arms.
+
+**Default scenario** (:func:`default_scenario`), the paper's four stages
+scaled to the arm through its effort limits u_m (the paper's arm has
+u_m = 100 N·m, which sets the scale factors below):
+
+* reference: per-joint sinusoids of 0.3 rad (less near a position limit),
+  0.1 Hz, phases spread by π/3, around the home pose (SRDF posture or
+  neutral); initial error 0.1 rad on every joint, zero velocity;
+* stage 1 (0 s): friction F_v = 0.01 u_m N·m·s/rad, F_c = 0.004 u_m N·m
+  (paper: 1 and 0.4 for u_m = 100) and saturation at the URDF effort limits;
+* stage 2 (10 s): an end-effector force along world x of
+  0.045 · max(u_m) / reach N (paper: 0.045 · 100 / 0.9 m = 5 N), reach being
+  the end-effector's distance from the first joint at home;
+* stage 3 (> 15 s): loss of effectiveness α = 0.6 on every joint;
+* stage 4 (≥ 20 s): bias ũ_i = 0.05 u_m,i (paper: 5 N·m for u_m = 100);
+* funnel initialised per Remark 2 (:meth:`Funnel.containing`, margin 2).
+
+**Gain rule** (:func:`default_gains`): the e2 loop (37) is M ė2 = −K20 e2 − …,
+so K20 and K21 are set *per unit inertia*: K20,i = κ20 · M_ii(home),
+K21,i = κ21 · M_ii(home), and so is the weight of the cross term −Λ H e_z,
+Λ_i = M_ii(home) / (1 kg·m²) (Λ = 1 is the paper's law; see
+:class:`~ftc_pin.controllers.BacksteppingGains`); K10, K11 (1/s on the dimensionless z), β and the ESO
+bandwidth ω (the ESO works in accelerations) need no scaling. The same
+κ's, :data:`ARM_RATES`, serve every arm from the 2-link to a UR10.
+"""
+
+from __future__ import annotations
+
+import logging
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .actuators import BiasFault, LossOfEffectiveness, Saturation
+from .controllers import GainSet
+from .disturbances import ExternalForce, Friction
+from .exceptions import InvalidParameter
+from .funnel import Funnel
+from .reference import SinusoidReference
+from .scenario import PAPER_STAGES, Scenario
+
+logger = logging.getLogger(__name__)
+
+#: Gripper joints locked by default for example-robot-data arms (stated in the CLI output).
+DEFAULT_LOCKED = {
+    "panda": ("panda_finger_joint1", "panda_finger_joint2"),
+    "z1": ("jointGripper",),
+    "talos_arm": ("gripper_left_joint",),
+}
+
+#: Rated payloads [kg] (manufacturers' data sheets) for the payload-mismatch default.
+RATED_PAYLOAD_KG = {"ur3": 3.0, "ur5": 5.0, "ur10": 10.0, "panda": 3.0, "z1": 2.0,
+                    "kinova": 2.6, "xarm7": 3.5, "two_link_point_mass": 1.0}
+
+
+@dataclass(frozen=True)
+class ArmRates:
+    """Inertia-normalised gains shared by every arm (see the module docstring).
+
+    Attributes:
+        k10: K10 [1/s]; kappa20: K20 / M_ii [1/s]; k11: K11; kappa21: K21 / M_ii;
+        beta: β; eso_bandwidth: ω [rad/s]; mu_inf: μ∞ [rad]; decay: κf [1/s].
+    """
+
+    k10: float = 5.0
+    kappa20: float = 20.0
+    k11: float = 2.0
+    kappa21: float = 5.0
+    beta: float = 0.5
+    eso_bandwidth: float = 20.0
+    mu_inf: float = 0.02
+    decay: float = 1.0
+
+
+ARM_RATES = ArmRates()
+
+
+def default_gains(model, scenario: Scenario, rates: ArmRates = ARM_RATES) -> GainSet:
+    """GainSet for ``model`` by the inertia-normalised rule; the funnel contains e1(0)."""
+    M = model.mass_matrix(np.asarray(model.home))
+    inertia = np.diag(M).copy()
+    q0, _ = scenario.initial_state(model)
+    centre = scenario.reference.centre_for(model)
+    qd0 = model.integrate(centre, scenario.reference.sample(0.0, model.nv).offset)
+    e0 = model.difference(qd0, q0)
+    funnel = Funnel.containing(e0, margin=2.0, mu_inf=rates.mu_inf, decay=rates.decay,
+                               minimum_mu0=0.2)
+    return GainSet(k10=rates.k10, k20=rates.kappa20 * inertia, k11=rates.k11,
+                   k21=rates.kappa21 * inertia, beta=rates.beta,
+                   eso_bandwidth=rates.eso_bandwidth, funnel=funnel,
+                   z_weight=inertia / 1.0)
+
+
+def reach(model) -> float:
+    """Distance from the first joint to the end-effector at home [m] (at least 0.1 m)."""
+    import pinocchio as pin
+
+    home = np.asarray(model.home)
+    ee = model.ee_position(home)
+    if hasattr(model, "model"):
+        pin.forwardKinematics(model.model, model.data, home)
+        base = model.data.oMi[1].translation
+    else:
+        base = np.zeros(3)
+    return max(float(np.linalg.norm(ee - base)), 0.1)
+
+
+def default_scenario(model, *, duration: float = 30.0, dt: float = 1e-3,
+                     effort_limit: float | None = None, initial_error: float = 0.1) -> Scenario:
+    """The paper's four stages scaled to ``model`` (see the module docstring).
+
+    Args:
+        model: RobotModel (or TwoLinkPointMass).
+        duration, dt: timing [s].
+        effort_limit: u_m for every joint [N·m], overriding the URDF's
+            (needed when the URDF has none).
+        initial_error: e1(0) on every joint [rad].
+    """
+    saturation = Saturation(effort_limit) if effort_limit is not None else Saturation()
+    u_m = saturation.resolve(model)
+    reference = SinusoidReference.around(model, amplitude=0.3, frequency=0.1)
+    offset0 = reference.sample(0.0, model.nv).offset + initial_error
+    force = 0.045 * float(u_m.max()) / reach(model)
+    return Scenario(
+        duration=duration, dt=dt, integrator="ode3", reference=reference,
+        initial_offset=offset0, initial_velocity=np.zeros(model.nv),
+        faults=(LossOfEffectiveness(onset=15.0, effectiveness=0.6, inclusive=False),
+                BiasFault(onset=20.0, bias=0.05 * u_m)),
+        saturation=saturation,
+        friction=Friction(viscous=0.01 * u_m, coulomb=0.004 * u_m),
+        external_force=ExternalForce(force=(force, 0.0, 0.0), onset=10.0),
+        stages=PAPER_STAGES, metrics_window=(min(2.0, 0.5 * duration), duration))
+
+
+def with_payload(model, mass: float, *, name_suffix: str = "+payload"):
+    """A copy of ``model`` with a point mass at its end-effector (the *plant* of a mismatch run).
+
+    The URDF is edited with yourdfpy (a link with the payload's inertial and a
+    fixed joint to the end-effector's link), written to a temporary file and
+    reloaded with the same locked joints. The returned model's ``total_mass``
+    is the original plus ``mass``.
+
+    Raises:
+        InvalidParameter: non-positive mass, or a model not loaded from a URDF.
+    """
+    import yourdfpy
+
+    mass = float(mass)
+    if not (np.isfinite(mass) and mass > 0):
+        raise InvalidParameter(f"payload must be a positive mass [kg], got {mass!r}.")
+    if getattr(model, "urdf_path", None) is None:
+        raise InvalidParameter("a payload needs a URDF-based RobotModel (from_urdf/from_example).")
+    from .robot_model import RobotModel
+
+    urdf = yourdfpy.URDF.load(model.urdf_path, load_meshes=False, build_scene_graph=False,
+                              build_collision_scene_graph=False, load_collision_meshes=False)
+    robot = urdf.robot
+    frame = model.model.frames[model.model.getFrameId(model.end_effector)]
+    link_names = {link.name for link in robot.links}
+    if frame.name in link_names:
+        parent_link = frame.name
+        offset = np.eye(4)
+    else:  # a joint frame: attach to its child link
+        joint = next((j for j in robot.joints if j.name == frame.name), None)
+        if joint is None:
+            raise InvalidParameter(f"cannot find link or joint '{frame.name}' in {model.urdf_path}.")
+        parent_link = joint.child
+        offset = np.eye(4)
+    payload_link = yourdfpy.Link(
+        name="ftc_pin_payload",
+        inertial=yourdfpy.Inertial(origin=np.eye(4), mass=mass,
+                                   inertia=np.eye(3) * 1e-6 * max(mass, 1e-3)))
+    payload_joint = yourdfpy.Joint(name="ftc_pin_payload_joint", type="fixed",
+                                   parent=parent_link, child="ftc_pin_payload", origin=offset)
+    robot.links.append(payload_link)
+    robot.joints.append(payload_joint)
+    edited = yourdfpy.URDF(robot=robot, load_meshes=False, build_scene_graph=False,
+                           build_collision_scene_graph=False, load_collision_meshes=False)
+    folder = Path(tempfile.mkdtemp(prefix="ftc_pin_payload_"))
+    path = folder / (Path(model.urdf_path).stem + "_payload.urdf")
+    edited.write_xml_file(str(path))
+    locked = list(getattr(model, "locked_joints", ()))
+    plant = RobotModel.from_urdf(path, package_dirs=model.package_dirs, locked_joints=locked,
+                                 end_effector=model.end_effector, name=model.name + name_suffix,
+                                 home=None, load_visuals=False)
+    plant.home = model.home
+    logger.info("plant %s: +%.3f kg at %s (URDF %s)", plant.name, mass, parent_link, path)
+    return plant
+
+
+def rated_payload(model) -> float:
+    """Rated payload [kg] of a known arm; otherwise 10 % of the arm's mass."""
+    return RATED_PAYLOAD_KG.get(model.name, 0.1 * model.total_mass)
+
+
+__all__ = ["ARM_RATES", "ArmRates", "DEFAULT_LOCKED", "RATED_PAYLOAD_KG", "default_gains",
+           "default_scenario", "rated_payload", "reach", "with_payload"]

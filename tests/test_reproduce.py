@@ -1,0 +1,143 @@
+"""`ftc-pin reproduce`: the paper's Table 3 and Figures 4–8 (slow: three 30 s runs)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from ftc_pin.paper import PAPER_GAINS
+from ftc_pin.reproduce import reproduce
+from ftc_pin.result import SimResult
+from ftc_pin.two_link import TwoLinkPointMass
+
+pytestmark = pytest.mark.slow
+KINDS = ("bc", "bceso", "ftbceso")
+REQUIRED_NPZ_KEYS = ("t", "q", "v", "q_ref", "e", "u", "tau", "x_hat", "disturbance", "mu")
+
+
+@pytest.fixture(scope="module")
+def paper_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper")
+    summary = reproduce(out)
+    return out, summary
+
+
+def test_table3_ordering_and_funnel(paper_run):
+    """ISE and IAE are strictly ordered BC > BCESO > FTBCESO; BCESO and FTBCESO never exit."""
+    _, summary = paper_run
+    c = summary["controllers"]
+    for key in ("ise", "iae", "ise_deg", "iae_deg"):
+        assert c["bc"][key] > c["bceso"][key] > c["ftbceso"][key], key
+    assert c["bceso"]["funnel_violations"] == 0
+    assert c["ftbceso"]["funnel_violations"] == 0
+    assert c["bceso"]["funnel_violation_samples"] == 0
+
+
+def test_metrics_json_layout(paper_run):
+    """metrics.json has the documented layout and per-controller fields."""
+    out, _ = paper_run
+    data = json.loads((out / "metrics.json").read_text())
+    assert data["robot"] == "two_link_point_mass"
+    assert data["joint_names"] == ["joint1", "joint2"]
+    assert data["window"] == [2.0, 30.0]
+    for kind in KINDS:
+        for field in ("ise", "iae", "ise_deg", "iae_deg", "max_abs_error", "funnel_violations"):
+            assert field in data["controllers"][kind]
+
+
+def test_reported_indices_equal_recomputation_from_saved_errors(paper_run):
+    """ISE/IAE in metrics.json equal (56)–(57) recomputed from the saved e arrays (2 ≤ t ≤ 30)."""
+    out, summary = paper_run
+    for kind in KINDS:
+        with np.load(out / f"{kind}.npz") as data:
+            for key in REQUIRED_NPZ_KEYS:
+                assert key in data.files, key
+            t, e = data["t"], data["e"]
+        mask = (t >= 2.0 - 1e-9) & (t <= 30.0 + 1e-9)
+        assert mask.sum() == 28001
+        m = summary["controllers"][kind]
+        assert m["ise"] == pytest.approx(float((e[mask] ** 2).sum()), rel=1e-12)
+        assert m["iae"] == pytest.approx(float(np.abs(e[mask]).sum()), rel=1e-12)
+        assert m["ise_deg"] == pytest.approx(float((np.degrees(e[mask]) ** 2).sum()), rel=1e-12)
+
+
+def test_same_command_twice_gives_identical_numbers(paper_run, tmp_path):
+    """The CLI run in a fresh process gives bit-identical indices to the in-process run."""
+    _, summary = paper_run
+    env = dict(os.environ, MPLBACKEND="Agg")
+    proc = subprocess.run([sys.executable, "-m", "ftc_pin.cli", "reproduce", "--out",
+                           str(tmp_path), "--quiet"], capture_output=True, text=True, env=env,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert "Table 3" in proc.stdout
+    again = json.loads((tmp_path / "metrics.json").read_text())
+    for kind in KINDS:
+        for key in ("ise", "iae", "max_abs_error"):
+            assert again["controllers"][kind][key] == summary["controllers"][kind][key]
+
+
+def test_saved_run_obeys_appendix_a_dynamics(paper_run):
+    """From saved t, q, v, τ and the scenario's friction and force, Appendix A's dynamics hold.
+
+    Residual r_k = M(q̄) (v_{k+1} − v_k)/dt + C(q̄, v̄) v̄ + G(q̄) + d(q̄, v̄, t) − τ_k at the
+    step midpoint (q̄, v̄): τ_k is held over the step, so this is the midpoint rule, with
+    error ≈ dt²/24 · M · |d³q/dt³| ~ 1e-4 N·m here. Steps where a joint velocity changes
+    sign (Coulomb friction jumps by 0.8 N·m inside the step) are excluded; the median
+    residual must be ~1e-5 N·m, 99 % below 1e-3 N·m — far below any modelled term
+    (friction 0.4 N·m, force 5 N × 0.9 m, bias 5 N·m).
+    """
+    out, _ = paper_run
+    arm = TwoLinkPointMass()
+    r = SimResult.from_npz(out / "ftbceso.npz")
+    t, q, v, tau = r.t, r.q, r.v, r.tau
+    dt = t[1] - t[0]
+    residuals = []
+    for k in range(len(t) - 1):
+        if np.any(np.sign(v[k]) != np.sign(v[k + 1])):
+            continue
+        qm, vm = 0.5 * (q[k] + q[k + 1]), 0.5 * (v[k] + v[k + 1])
+        a = (v[k + 1] - v[k]) / dt
+        d = 1.0 * vm + 0.4 * np.sign(vm)
+        if t[k] >= 10.0 - 1e-9:
+            d = d + arm.planar_jacobian(qm).T @ np.array([5.0, 0.0])
+        lhs = arm.mass_matrix(qm) @ a + arm.coriolis_matrix(qm, vm) @ vm + arm.gravity(qm) + d
+        residuals.append(np.abs(lhs - tau[k]).max())
+    residuals = np.array(residuals)
+    assert residuals.size > 25000
+    assert np.median(residuals) < 1e-4
+    assert np.quantile(residuals, 0.99) < 1e-3
+
+
+def test_figures_are_real_plots(paper_run):
+    """fig4–fig8 exist and are real plots: many non-white pixels, lines in several colours."""
+    import matplotlib.image as mpimg
+
+    out, _ = paper_run
+    for n in range(4, 9):
+        img = mpimg.imread(out / f"fig{n}.png")[..., :3]
+        assert img.shape[0] > 300 and img.shape[1] > 600
+        nonwhite = (img < 0.95).any(axis=2).mean()
+        assert nonwhite > 0.03, f"fig{n} looks blank"
+        reds = ((img[..., 0] > 0.6) & (img[..., 1] < 0.4) & (img[..., 2] < 0.4)).sum()
+        assert reds > 200, f"fig{n} has no red (FTBCESO / ESO) curve"
+
+
+def test_report_states_what_matches_and_what_cannot(paper_run):
+    """REPORT.md has Table 3 beside the paper's numbers, the gains, the figures, and the gaps."""
+    out, _ = paper_run
+    text = (out / "REPORT.md").read_text()
+    for needle in ("2613", "4989", "225", "2475", "strictly ordered", "Table 2", "units",
+                   "fig5.png", "K10", "never leave the funnel"):
+        assert needle in text, needle
+    assert "NOT strictly" not in text
+
+
+def test_gain_set_is_the_shipped_one(paper_run):
+    """The run used PAPER_GAINS (Remark 7 structure recorded in metrics.json)."""
+    _, summary = paper_run
+    assert summary["gains"] == PAPER_GAINS.as_dict()
