@@ -14,6 +14,10 @@ u_m = 100 N·m, which sets the scale factors below):
   the end-effector's distance from the first joint at home;
 * stage 3 (> 15 s): loss of effectiveness α = 0.6 on every joint;
 * stage 4 (≥ 20 s): bias ũ_i = 0.05 u_m,i (paper: 5 N·m for u_m = 100);
+* light joints: each per-joint magnitude (F_v, F_c, ũ) is capped at what it
+  does on the paper's lighter joint (M_22 = 0.16 kg·m²), e.g.
+  ũ_i ≤ (5 / 0.16) · M_ii(home): a wrist roll with a 30 N·m motor but
+  1e-3 kg·m² of inertia is not hit by a 1.5 N·m (1500 rad/s²) bias;
 * funnel initialised per Remark 2 (:meth:`Funnel.containing`, margin 2).
 
 **Gain rule** (:func:`default_gains`): the e2 loop (37) is M ė2 = −K20 e2 − …,
@@ -77,6 +81,10 @@ class ArmRates:
 
 ARM_RATES = ArmRates()
 
+#: What the paper's disturbances do to its lighter joint (M_22 = m2 L2² = 0.16 kg·m²):
+#: F_v / M_22 [1/s], F_c / M_22 and ũ / M_22 [rad/s²]. Caps for light joints.
+PAPER_ACCELERATION = {"viscous": 1.0 / 0.16, "coulomb": 0.4 / 0.16, "bias": 5.0 / 0.16}
+
 
 def default_gains(model, scenario: Scenario, rates: ArmRates = ARM_RATES) -> GainSet:
     """GainSet for ``model`` by the inertia-normalised rule; the funnel contains e1(0)."""
@@ -121,6 +129,10 @@ def default_scenario(model, *, duration: float = 30.0, dt: float = 1e-3,
     """
     saturation = Saturation(effort_limit) if effort_limit is not None else Saturation()
     u_m = saturation.resolve(model)
+    inertia = np.diag(model.mass_matrix(np.asarray(model.home)))
+    viscous = np.minimum(0.01 * u_m, PAPER_ACCELERATION["viscous"] * inertia)
+    coulomb = np.minimum(0.004 * u_m, PAPER_ACCELERATION["coulomb"] * inertia)
+    bias = np.minimum(0.05 * u_m, PAPER_ACCELERATION["bias"] * inertia)
     reference = SinusoidReference.around(model, amplitude=0.3, frequency=0.1)
     offset0 = reference.sample(0.0, model.nv).offset + initial_error
     force = 0.045 * float(u_m.max()) / reach(model)
@@ -128,9 +140,9 @@ def default_scenario(model, *, duration: float = 30.0, dt: float = 1e-3,
         duration=duration, dt=dt, integrator="ode3", reference=reference,
         initial_offset=offset0, initial_velocity=np.zeros(model.nv),
         faults=(LossOfEffectiveness(onset=15.0, effectiveness=0.6, inclusive=False),
-                BiasFault(onset=20.0, bias=0.05 * u_m)),
+                BiasFault(onset=20.0, bias=bias)),
         saturation=saturation,
-        friction=Friction(viscous=0.01 * u_m, coulomb=0.004 * u_m),
+        friction=Friction(viscous=viscous, coulomb=coulomb),
         external_force=ExternalForce(force=(force, 0.0, 0.0), onset=10.0),
         stages=PAPER_STAGES, metrics_window=(min(2.0, 0.5 * duration), duration))
 
@@ -158,7 +170,7 @@ def with_payload(model, mass: float, *, name_suffix: str = "+payload"):
     urdf = yourdfpy.URDF.load(model.urdf_path, load_meshes=False, build_scene_graph=False,
                               build_collision_scene_graph=False, load_collision_meshes=False)
     robot = urdf.robot
-    frame = model.model.frames[model.model.getFrameId(model.end_effector)]
+    frame = model.model.frames[model._ee_id]
     link_names = {link.name for link in robot.links}
     if frame.name in link_names:
         parent_link = frame.name

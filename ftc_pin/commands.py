@@ -1,5 +1,5 @@
 """Registry of the CLI sub-commands that live beside their code (reproduce, simulate, ...)."""
 
-from . import arm_runs, reproduce
+from . import arm_runs, benchmark, reproduce
 
-REGISTRY: list = [reproduce.register, arm_runs.register]
+REGISTRY: list = [reproduce.register, arm_runs.register, benchmark.register]

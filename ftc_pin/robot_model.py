@@ -141,7 +141,7 @@ class RobotModel:
         elif not model.existFrame(end_effector):
             raise FrameNotFound(end_effector, frame_names)
         self.end_effector = end_effector
-        self._ee_id = model.getFrameId(end_effector)
+        self._ee_id = frame_id(model, end_effector)
         self.home = (
             pin.neutral(model) if home is None else check_vector("q", home, model.nq)
         ).copy()
@@ -427,11 +427,20 @@ class RobotModel:
             raise FrameNotFound(frame, self.frame_names())
         q = self._q(q)
         pin.framesForwardKinematics(self.model, self.data, q)
-        return self.data.oMf[self.model.getFrameId(frame)].translation.copy()
+        return self.data.oMf[frame_id(self.model, frame)].translation.copy()
 
     def __repr__(self) -> str:
         return (f"RobotModel(name={self.name!r}, nq={self.nq}, nv={self.nv}, "
                 f"end_effector={self.end_effector!r})")
+
+
+def frame_id(model: pin.Model, name: str) -> int:
+    """Index of frame ``name``; a BODY frame wins when a joint frame has the same name."""
+    for frame_type in (pin.FrameType.BODY, pin.FrameType.OP_FRAME, pin.FrameType.FIXED_JOINT,
+                       pin.FrameType.JOINT, pin.FrameType.SENSOR):
+        if model.existFrame(name, frame_type):
+            return model.getFrameId(name, frame_type)
+    raise FrameNotFound(name, [f.name for f in model.frames])
 
 
 def _check_urdf_xml(path: Path) -> None:

@@ -43,9 +43,10 @@ def test_ftbceso_stays_in_funnel_and_beats_bc(arm_runs, name):
     assert m_ft.ise < m_bc.ise
     # the four stages really happened: force from 10 s, LOE after 15 s, bias from 20 s
     t = ft.t
-    assert np.allclose(ft.tau[t > 20.5], 0.6 * np.clip(ft.u[t > 20.5], -robot.effort_limit,
-                                                        robot.effort_limit)
-                       + 0.05 * robot.effort_limit)
+    u_m = robot.effort_limit
+    bias = np.minimum(0.05 * u_m, 5.0 / 0.16 * np.diag(robot.mass_matrix(robot.home)))
+    assert np.allclose(ft.tau[t > 20.5], 0.6 * np.clip(ft.u[t > 20.5], -u_m, u_m) + bias)
+    assert np.any(ft.tau[(t > 10.0) & (t < 15.0)] != 0)
 
 
 def test_kinova_has_continuous_joints(arm_runs):

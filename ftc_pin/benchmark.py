@@ -1,0 +1,157 @@
+"""Speed of the simulation loop, measured against a bare Pinocchio computed-torque loop.
+
+For each arm, in one process: the median wall time of a full FTBCESO run
+(ESO and every disturbance of the scenario: the paper's for the 2-link arm,
+the scaled default for the others; 30 s at 1 ms with ODE3 unless told), and of
+a *baseline*: a computed-torque controller written as plainly as a user would,
+on raw Pinocchio calls (``crba``, ``computeCoriolisMatrix``,
+``computeGeneralizedGravity``, ``aba``), integrated with the same ODE3 at the
+same step and recording q, v, τ. Printed: wall time, real-time factor, µs per
+control step, FTBCESO / baseline ratio, and the recorded result's size.
+
+Run ``python benchmarks/run.py`` or ``ftc-pin bench`` (``--json`` ends with one
+JSON line).
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import time
+
+import numpy as np
+import pinocchio as pin
+
+ARMS = ("twolink_closed_form", "twolink", "ur5", "panda7")
+
+
+def _arm(name):
+    from .arms import default_gains, default_scenario
+    from .paper import PAPER_GAINS, paper_robot
+    from .robot_model import RobotModel
+    from .scenario import paper_scenario
+
+    if name == "twolink_closed_form":
+        robot = paper_robot(closed_form=True)
+        return robot, paper_scenario(), PAPER_GAINS, paper_robot()
+    if name == "twolink":
+        robot = paper_robot()
+        return robot, paper_scenario(), PAPER_GAINS, robot
+    if name == "ur5":
+        robot = RobotModel.from_example("ur5", load_visuals=False)
+    elif name == "panda7":
+        robot = RobotModel.from_example("panda", load_visuals=False,
+                                        locked_joints=("panda_finger_joint1", "panda_finger_joint2"))
+    else:
+        raise ValueError(name)
+    scenario = default_scenario(robot)
+    return robot, scenario, default_gains(robot, scenario), robot
+
+
+def baseline_computed_torque(model: pin.Model, q0, v0, reference, duration: float, dt: float):
+    """Computed torque τ = M(q)(q̈d + Kd ė + Kp e) + C v + G with ODE3, plain Pinocchio calls.
+
+    Args:
+        model: Pinocchio model (revolute/prismatic joints: q + dt·v is exact here).
+        q0, v0: initial state; reference: SinusoidReference; duration, dt [s].
+
+    Returns:
+        (q, v, tau) arrays over the n + 1 samples.
+    """
+    data = model.createData()
+    n = int(round(duration / dt))
+    nv = model.nv
+    kp, kd = 100.0, 20.0
+    qs = np.empty((n + 1, nv))
+    vs = np.empty((n + 1, nv))
+    taus = np.empty((n + 1, nv))
+    ref = reference.sample_many(np.arange(n + 1) * dt, nv)
+    q, v = np.array(q0, dtype=float), np.array(v0, dtype=float)
+    for k in range(n + 1):
+        qd, vd, ad = ref.offset[k], ref.velocity[k], ref.acceleration[k]
+        M = pin.crba(model, data, q)
+        C = pin.computeCoriolisMatrix(model, data, q, v)
+        G = pin.computeGeneralizedGravity(model, data, q)
+        tau = M @ (ad + kd * (vd - v) + kp * (qd - q)) + C @ v + G
+        qs[k], vs[k], taus[k] = q, v, tau
+        if k == n:
+            break
+        a1 = pin.aba(model, data, q, v, tau)
+        q2, v2 = q + 0.5 * dt * v, v + 0.5 * dt * a1
+        a2 = pin.aba(model, data, q2, v2, tau)
+        q3, v3 = q + 0.75 * dt * v2, v + 0.75 * dt * a2
+        a3 = pin.aba(model, data, q3, v3, tau)
+        q = q + dt * (2 / 9 * v + 1 / 3 * v2 + 4 / 9 * v3)
+        v = v + dt * (2 / 9 * a1 + 1 / 3 * a2 + 4 / 9 * a3)
+    return qs, vs, taus
+
+
+def bench_arm(name: str, *, repeats: int = 3, duration: float | None = None) -> dict:
+    """Median timings of FTBCESO and the baseline on one arm (same process, same run)."""
+    import dataclasses
+
+    from .simulator import simulate
+
+    robot, scenario, gains, baseline_robot = _arm(name)
+    if duration is not None:
+        scenario = dataclasses.replace(scenario, duration=duration,
+                                       metrics_window=(0.0, duration))
+    controller = gains.controller("ftbceso", robot)
+    simulate(controller, dataclasses.replace(scenario, duration=0.01))  # JIT warm-up
+    q0, v0 = scenario.initial_state(robot)
+    ft_times, base_times = [], []
+    size_mb = 0.0
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result = simulate(controller, scenario)
+        ft_times.append(time.perf_counter() - start)
+        size_mb = sum(a.nbytes for a in result.arrays.values()) / 1e6
+        start = time.perf_counter()
+        baseline_computed_torque(baseline_robot.model, q0, v0, scenario.reference,
+                                 scenario.duration, scenario.dt)
+        base_times.append(time.perf_counter() - start)
+    ft = statistics.median(ft_times)
+    base = statistics.median(base_times)
+    return {"nv": robot.nv, "duration_s": scenario.duration, "dt": scenario.dt,
+            "ftbceso_s": ft, "baseline_s": base, "ratio": ft / base,
+            "realtime_factor": scenario.duration / ft,
+            "baseline_realtime_factor": scenario.duration / base,
+            "us_per_step": ft / scenario.n_steps * 1e6,
+            "baseline_us_per_step": base / scenario.n_steps * 1e6,
+            "result_mb": size_mb, "repeats": repeats,
+            "ftbceso_all_s": ft_times, "baseline_all_s": base_times}
+
+
+def run(arms=ARMS, *, repeats: int = 3, duration: float | None = None, stream=None) -> dict:
+    """Benchmark every arm; prints a table to ``stream`` (if given); returns {"arms": {...}}."""
+    out = {}
+    if stream is not None:
+        stream.write(f"{'arm':22s}{'nv':>3s}{'FTBCESO [s]':>13s}{'x real time':>12s}"
+                     f"{'us/step':>9s}{'baseline [s]':>14s}{'ratio':>7s}{'result MB':>11s}\n")
+    for name in arms:
+        r = bench_arm(name, repeats=repeats, duration=duration)
+        out[name] = r
+        if stream is not None:
+            stream.write(f"{name:22s}{r['nv']:3d}{r['ftbceso_s']:13.3f}{r['realtime_factor']:12.1f}"
+                         f"{r['us_per_step']:9.1f}{r['baseline_s']:14.3f}{r['ratio']:7.2f}"
+                         f"{r['result_mb']:11.1f}\n")
+            stream.flush()
+    return {"arms": out}
+
+
+def cmd_bench(args) -> int:
+    import sys
+
+    result = run(args.arms, repeats=args.repeats, duration=args.duration, stream=sys.stdout)
+    if args.json:
+        print(json.dumps(result))
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("bench", help="time FTBCESO against a bare Pinocchio computed-torque loop")
+    p.add_argument("--arms", nargs="+", default=list(ARMS), choices=list(ARMS))
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--duration", type=float, default=None, help="[s] (default: 30)")
+    p.add_argument("--json", action="store_true", help="end with one JSON line")
+    p.set_defaults(func=cmd_bench)

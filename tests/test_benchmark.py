@@ -1,0 +1,43 @@
+"""The benchmark harness runs and its baseline is a real controller (timings are not asserted)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+from ftc_pin.benchmark import baseline_computed_torque, bench_arm
+from ftc_pin.paper import paper_robot
+from ftc_pin.reference import SinusoidReference
+
+
+def test_bench_arm_reports_every_figure():
+    """bench_arm returns positive times, the ratio and real-time factor consistent with them."""
+    r = bench_arm("twolink", repeats=1, duration=0.2)
+    for key in ("ftbceso_s", "baseline_s", "ratio", "realtime_factor", "us_per_step", "result_mb"):
+        assert r[key] > 0, key
+    assert r["ratio"] == r["ftbceso_s"] / r["baseline_s"]
+    assert r["realtime_factor"] == 0.2 / r["ftbceso_s"]
+
+
+def test_baseline_tracks_its_reference():
+    """The baseline computed-torque loop tracks a sinusoid (so it does real work, not a stub)."""
+    arm = paper_robot()
+    ref = SinusoidReference.paper()
+    q, v, tau = baseline_computed_torque(arm.model, np.array([0.2, 0.0]), np.zeros(2), ref, 3.0, 1e-3)
+    qd = ref.sample(3.0, 2).offset
+    assert np.abs(q[-1] - qd).max() < 1e-3
+    assert np.abs(q[0] - qd).max() > 0.1 or np.abs(q[0] - ref.sample(0.0, 2).offset).max() > 0.1
+
+
+def test_bench_cli_json_line():
+    """`benchmarks/run.py --json` ends with one JSON line {"arms": {...}} with the named fields."""
+    proc = subprocess.run([sys.executable, "benchmarks/run.py", "--arms", "twolink", "--repeats",
+                           "1", "--duration", "0.1", "--json"], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(proc.stdout.strip().splitlines()[-1])
+    for key in ("ftbceso_s", "baseline_s", "ratio", "realtime_factor", "us_per_step"):
+        assert key in data["arms"]["twolink"]
