@@ -206,44 +206,63 @@ class Actuators:
         """sat(u) (13), shape (nv,) [N·m]."""
         return np.clip(u, -self.limits, self.limits)
 
+    def _schedule(self, t: float):
+        """(α, ũ, active overrides) at time t: (12)'s factors and the other fault kinds."""
+        alpha = np.ones(self.limits.size)
+        bias = np.zeros(self.limits.size)
+        overrides = []
+        for f, idx in self._index:
+            if not f.active(t):
+                continue
+            if isinstance(f, LossOfEffectiveness):
+                alpha[idx] *= f.effectiveness
+            elif isinstance(f, BiasFault):
+                bias[idx] += f.bias
+            else:
+                overrides.append((f, idx))
+        return alpha, bias, overrides
+
+    def prepare(self, times: np.ndarray) -> None:
+        """Tabulate the fault schedule on a time grid (then use :meth:`applied_torque_at`)."""
+        n = len(times)
+        self._alpha = np.ones((n, self.limits.size))
+        self._bias = np.zeros((n, self.limits.size))
+        self._overrides = [None] * n
+        for k, t in enumerate(times):
+            alpha, bias, overrides = self._schedule(float(t))
+            self._alpha[k], self._bias[k] = alpha, bias
+            self._overrides[k] = overrides or None
+        self.reset()
+
     def applied_torque(self, t: float, u: np.ndarray) -> np.ndarray:
         """τ at time t for the commanded u: (12)–(13), then lock/float/hard-over.
 
         Call once per control step, in time order (lock-in-place remembers the
         torque applied at the previous call).
         """
-        tau = self.saturate(u)
-        alpha = None
-        bias = None
-        overrides = []
-        for f, idx in self._index:
-            if not f.active(t):
-                continue
-            if isinstance(f, LossOfEffectiveness):
-                if alpha is None:
-                    alpha = np.ones_like(tau)
-                alpha[idx] *= f.effectiveness
-            elif isinstance(f, BiasFault):
-                if bias is None:
-                    bias = np.zeros_like(tau)
-                bias[idx] += f.bias
-            else:
-                overrides.append((f, idx))
-        if alpha is not None:
-            tau = alpha * tau
-        if bias is not None:
-            tau = tau + bias
-        for f, idx in overrides:
-            if isinstance(f, LockInPlace):
-                key = id(f)
-                if key not in self._locked:
-                    self._locked[key] = self._previous[idx].copy()
-                tau[idx] = self._locked[key]
-            elif isinstance(f, FloatFault):
-                tau[idx] = 0.0
-            else:  # HardOver
-                tau[idx] = f.direction * self.limits[idx]
-        self._previous = tau.copy()
+        alpha, bias, overrides = self._schedule(t)
+        return self._apply(alpha * self.saturate(u) + bias, overrides)
+
+    def applied_torque_at(self, k: int, u: np.ndarray) -> np.ndarray:
+        """Same as :meth:`applied_torque` at the k-th time of the grid given to :meth:`prepare`."""
+        return self._apply(self._alpha[k] * np.clip(u, -self.limits, self.limits)
+                           + self._bias[k], self._overrides[k])
+
+    def _apply(self, tau: np.ndarray, overrides) -> np.ndarray:
+        if overrides:
+            for f, idx in overrides:
+                if isinstance(f, LockInPlace):
+                    key = id(f)
+                    if key not in self._locked:
+                        self._locked[key] = self._previous[idx].copy()
+                    tau[idx] = self._locked[key]
+                elif isinstance(f, FloatFault):
+                    tau[idx] = 0.0
+                else:  # HardOver
+                    tau[idx] = f.direction * self.limits[idx]
+            self._previous = tau.copy()
+        else:
+            self._previous = tau
         return tau
 
 

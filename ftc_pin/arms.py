@@ -17,7 +17,8 @@ u_m = 100 N·m, which sets the scale factors below):
 * light joints: each per-joint magnitude (F_v, F_c, ũ) is capped at what it
   does on the paper's lighter joint (M_22 = 0.16 kg·m²), e.g.
   ũ_i ≤ (5 / 0.16) · M_ii(home): a wrist roll with a 30 N·m motor but
-  1e-3 kg·m² of inertia is not hit by a 1.5 N·m (1500 rad/s²) bias;
+  1e-3 kg·m² of inertia is not hit by a 1.5 N·m (1500 rad/s²) bias; the
+  force is capped so that no joint's |J_xi| F exceeds (5 N · 0.4 m / 0.16) M_ii;
 * funnel initialised per Remark 2 (:meth:`Funnel.containing`, margin 2).
 
 **Gain rule** (:func:`default_gains`): the e2 loop (37) is M ė2 = −K20 e2 − …,
@@ -83,7 +84,8 @@ ARM_RATES = ArmRates()
 
 #: What the paper's disturbances do to its lighter joint (M_22 = m2 L2² = 0.16 kg·m²):
 #: F_v / M_22 [1/s], F_c / M_22 and ũ / M_22 [rad/s²]. Caps for light joints.
-PAPER_ACCELERATION = {"viscous": 1.0 / 0.16, "coulomb": 0.4 / 0.16, "bias": 5.0 / 0.16}
+PAPER_ACCELERATION = {"viscous": 1.0 / 0.16, "coulomb": 0.4 / 0.16, "bias": 5.0 / 0.16,
+                      "force_torque": 5.0 * 0.4 / 0.16}
 
 
 def default_gains(model, scenario: Scenario, rates: ArmRates = ARM_RATES) -> GainSet:
@@ -136,6 +138,10 @@ def default_scenario(model, *, duration: float = 30.0, dt: float = 1e-3,
     reference = SinusoidReference.around(model, amplitude=0.3, frequency=0.1)
     offset0 = reference.sample(0.0, model.nv).offset + initial_error
     force = 0.045 * float(u_m.max()) / reach(model)
+    jx = np.abs(model.ee_jacobian(np.asarray(model.home))[0])   # d(ee x)/dq at home [m]
+    with np.errstate(divide="ignore"):
+        caps = np.where(jx > 1e-9, PAPER_ACCELERATION["force_torque"] * inertia / jx, np.inf)
+    force = min(force, float(caps.min()))
     return Scenario(
         duration=duration, dt=dt, integrator="ode3", reference=reference,
         initial_offset=offset0, initial_velocity=np.zeros(model.nv),

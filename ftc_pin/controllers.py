@@ -164,6 +164,11 @@ class BacksteppingController:
         self._z_weight = broadcast("z_weight", gains.z_weight, nv)
         self._s1, self._s2 = funnel.sigmas(nv)
         self._fractional = gains.fractional
+        # Per-joint constants of the law, one row each (one argument for the compiled law).
+        self._joint_params = np.array([self._s1, self._s2, self._k10, self._k20, self._k11,
+                                       self._k21, self._z_weight])
+        self._constants = np.array([funnel.exit_margin, gains.beta, gains.smoothing,
+                                    float(self._fractional), float(self.eso_compensation)])
 
     @property
     def fractional(self) -> bool:
@@ -192,24 +197,34 @@ class BacksteppingController:
         u, z, H, alpha1, alpha1_dot, e2, inside = backstepping_law(
             e1, v, reference.velocity, reference.acceleration, x3_hat,
             terms.mass_matrix, terms.coriolis_matrix, terms.gravity,
-            mu, mu_dot, mu_ddot, self._s1, self._s2, self.funnel.exit_margin,
-            self._k10, self._k20, self._k11, self._k21, self._z_weight, g.beta, g.smoothing,
-            self._fractional, self.eso_compensation)
+            mu, mu_dot, mu_ddot, self._joint_params, self._constants)
         return ControlSample(u, e1, z, H, alpha1, alpha1_dot, e2, inside)
 
 
 @njit(cache=True)
-def backstepping_law(e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, mu_dot, mu_ddot, s1, s2,
-                     exit_margin, k10, k20, k11, k21, z_weight, beta, eps, fractional,
-                     eso_compensation):
+def backstepping_law(e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, mu_dot, mu_ddot,
+                     joint_params, constants):
     """The backstepping core, joint by joint (all joint-wise terms are diagonal).
 
     Implements (24), (29), (32) with Ψ expanded, the analytic α̇1 (module
     docstring), (31) and (33)/(45)/(54)/(55). Outside the funnel the error is
     clipped to its interior first (the exit rule of :mod:`ftc_pin.funnel`).
-    Shapes: vectors (nv,), M and C (nv, nv). Returns
-    (u, z, H, α1, α̇1, e2, inside).
+
+    Args:
+        e1, v, xd_dot, xd_ddot, x3_hat: shape (nv,); M, C: (nv, nv); G: (nv,).
+        mu, mu_dot, mu_ddot: μ and its derivatives at t.
+        joint_params: rows σ1, σ2, K10, K20, K11, K21, Λ, shape (7, nv).
+        constants: [exit margin, β, ε, fractional (0/1), ESO compensation (0/1)].
+
+    Returns:
+        (u, z, H, α1, α̇1, e2, inside).
     """
+    s1, s2 = joint_params[0], joint_params[1]
+    k10, k20, k11, k21, z_weight = (joint_params[2], joint_params[3], joint_params[4],
+                                    joint_params[5], joint_params[6])
+    exit_margin, beta, eps = constants[0], constants[1], constants[2]
+    fractional = constants[3] > 0.5
+    eso_compensation = constants[4] > 0.5
     n = e1.shape[0]
     r = mu_dot / mu
     r_dot = (mu_ddot * mu - mu_dot * mu_dot) / (mu * mu)

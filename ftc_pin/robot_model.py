@@ -22,9 +22,8 @@ from __future__ import annotations
 
 import logging
 import os
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Iterable, NamedTuple, Sequence
 from xml.etree import ElementTree
 
 import numpy as np
@@ -43,12 +42,12 @@ from .exceptions import (
 
 logger = logging.getLogger(__name__)
 
+_TOOL_FRAME_PATTERNS = ("tcp", "tool0", "end_effector", "eef", "ee_link")
 _FLOATING_JOINTS = ("JointModelFreeFlyer", "JointModelPlanar", "JointModelSpherical",
                     "JointModelSphericalZYX", "JointModelTranslation")
 
 
-@dataclass(frozen=True)
-class DynamicsTerms:
+class DynamicsTerms(NamedTuple):
     """The model terms a backstepping controller needs at one state.
 
     Attributes:
@@ -130,6 +129,8 @@ class RobotModel:
         self.urdf_path = None if urdf_path is None else str(urdf_path)
         self.package_dirs = tuple(str(p) for p in package_dirs)
         self.locked_joints: tuple[str, ...] = ()
+        #: True when nq == nv, so integrate(q, v) == q + v (no continuous joints).
+        self.is_euclidean = model.nq == model.nv
         for joint in model.joints[1:]:
             if joint.shortname() in _FLOATING_JOINTS:
                 raise FloatingBase(name, model.names[joint.id])
@@ -171,8 +172,9 @@ class RobotModel:
                 the URDF's folder and its parents).
             locked_joints: joint names held at their neutral value (removed from
                 the model; e.g. gripper fingers).
-            end_effector: frame name; default: the last body frame of the chain
-                that is not carried by a locked joint.
+            end_effector: frame name; default: a body frame whose name looks like
+                a tool frame (tcp, tool0, end_effector, eef, ee_link), else the last
+                body frame that is not carried by a locked joint.
             name: label; default: the file's stem.
             home: reference configuration of the *full* model, shape (nq_full,).
             load_visuals: also build the visual geometry (needed for snapshots).
@@ -259,11 +261,19 @@ class RobotModel:
                              name=name, home=home, load_visuals=load_visuals)
 
     def _default_end_effector(self, candidates: Sequence[str] | None) -> str:
+        """A tool-like body frame (tcp, tool0, end_effector, eef, ee_link), else the last body.
+
+        Candidates are body frames not carried by a locked joint, in URDF order.
+        """
         names = [f.name for f in self.model.frames]
         if candidates:
-            for candidate in reversed(candidates):
-                if candidate in names:
-                    return candidate
+            present = [c for c in candidates if c in names]
+            for pattern in _TOOL_FRAME_PATTERNS:
+                hits = [c for c in present if pattern in c.lower()]
+                if hits:
+                    return hits[-1]
+            if present:
+                return present[-1]
         bodies = [f.name for f in self.model.frames if f.type == pin.FrameType.BODY]
         if not bodies:
             raise FrameNotFound("<default end-effector>", names)
@@ -316,10 +326,6 @@ class RobotModel:
         """Sum of the link masses [kg]."""
         return float(sum(inertia.mass for inertia in self.model.inertias))
 
-    @property
-    def is_euclidean(self) -> bool:
-        """True when nq == nv and integrate(q, v) == q + v (no continuous joints)."""
-        return self.model.nq == self.model.nv
 
     def frame_names(self) -> list[str]:
         """All frame names of the model."""

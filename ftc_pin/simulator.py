@@ -26,6 +26,7 @@ exit rule of :mod:`ftc_pin.funnel`.
 from __future__ import annotations
 
 import logging
+import math
 from typing import Callable
 
 import numpy as np
@@ -33,6 +34,7 @@ import numpy as np
 from .actuators import Actuators
 from .controllers import BacksteppingController
 from .exceptions import InvalidParameter, SimulationDiverged
+from ._numba import njit
 from .integrators import rk_step, tableau
 from .reference import ReferenceSample
 from .result import SimResult
@@ -121,10 +123,10 @@ def simulate(controller: BacksteppingController, scenario: Scenario, plant=None,
     def f(ts, ys, u, tau):
         qs, x1s = ys[iq:ix1], ys[ix1:iv]
         vs, x2s, x3s = ys[iv:ix2], ys[ix2:ix3], ys[ix3:]
-        d = fv * vs + fc * np.sign(vs) if has_friction else 0.0   # (51)
-        if force is not None and force.active(ts):
-            d = d + plant_jac(qs)[:3].T @ force.force               # (50)
-        a = plant_fd(qs, vs, tau - d)                               # plant (11)
+        net = _net_torque(tau, vs, fv, fc)                          # τ − τ_F (51)
+        if force is not None and force.onset - 1e-9 <= ts < force.end - 1e-9:
+            net = net - plant_jac(qs)[:3].T @ force.force           # − Jᵀ F_ext (50)
+        a = plant_fd(qs, vs, net)                                   # plant (11)
         return observer.stacked_derivative(vs, a, qs, x1s, x2s, x3s, u)  # ESO (19)
 
     if euclidean:
@@ -145,7 +147,7 @@ def simulate(controller: BacksteppingController, scenario: Scenario, plant=None,
     else:
         q_ref_all = np.array([ctrl_model.integrate(centre, d) for d in ref_all.offset])
 
-    actuators.reset()
+    actuators.prepare(times)
     y = np.concatenate([q, x1h, v, x2h, x3h])
     report_every = max(1, n // 100)
     for k in range(n + 1):
@@ -156,9 +158,9 @@ def simulate(controller: BacksteppingController, scenario: Scenario, plant=None,
         terms = ctrl_model._dynamics_terms(q, v)
         out = controller.control(t, q, v, q_ref_all[k], ref, x3h, terms)
         u = out.u
-        if not np.all(np.isfinite(u)):
+        if not math.isfinite(u.sum()):
             _diverged(t, names, u, "commanded torque u", q, v)
-        tau = actuators.applied_torque(t, u)
+        tau = actuators.applied_torque_at(k, u)
 
         rec["q"][k] = q
         rec["v"][k] = v
@@ -181,7 +183,7 @@ def simulate(controller: BacksteppingController, scenario: Scenario, plant=None,
                                      + terms.gravity)
         rec["disturbance_estimate"][k] = -(terms.mass_matrix @ x3h)
         if k < n:
-            if not np.all(np.isfinite(y_next)):
+            if not math.isfinite(y_next.sum()):
                 parts = (("joint position q", y_next[iq:ix1]), ("ESO estimate x̂1", y_next[ix1:iv]),
                          ("joint velocity v", y_next[iv:ix2]), ("ESO estimate x̂2", y_next[ix2:ix3]),
                          ("ESO estimate x̂3", y_next[ix3:]))
@@ -230,3 +232,13 @@ def _diverged(t, names, values, quantity, q, v):
     raise SimulationDiverged(float(t), names[j] if j < len(names) else "?", quantity,
                              _state(q, v))
 
+
+
+@njit(cache=True)
+def _net_torque(tau, v, viscous, coulomb):
+    """τ − (F_v v + F_c sign(v)) (51), shape (nv,)."""
+    out = np.empty(tau.shape[0])
+    for i in range(tau.shape[0]):
+        s = 1.0 if v[i] > 0 else (-1.0 if v[i] < 0 else 0.0)
+        out[i] = tau[i] - viscous[i] * v[i] - coulomb[i] * s
+    return out

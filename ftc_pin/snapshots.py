@@ -2,12 +2,13 @@
 
 The scene is a meshcat scene built without a meshcat server: the commands that
 ``meshcat.Visualizer`` would send are built (or recorded) in Python and
-embedded, with meshcat's JavaScript, into one static HTML page. One headless Chromium is launched
-per call and driven over the DevTools protocol on a pipe
+embedded, with meshcat's JavaScript, into one static HTML page. One headless
+Chromium is launched per call and driven over the DevTools protocol on a pipe
 (``--remote-debugging-pipe``: no TCP port, no server process); the page steps
 through the poses and returns each frame from the WebGL canvas, so rendering
 N poses costs one browser start plus N renders. WebGL runs on the CPU through
-SwiftShader (DESIGN.md §4).
+SwiftShader (DESIGN.md §4). The browser's whole process group is killed and
+its temporary profile removed when a call ends, whether it succeeded or not.
 
 Geometry:
 
@@ -23,11 +24,11 @@ Geometry:
   along each joint axis, and a sphere at the centre of mass of every body
   that has mass.
 
-The camera frames the arm automatically from the bounding box of the drawn
-geometry over all the given poses (:func:`auto_camera`); a :class:`Camera`
-overrides it. Nothing reaches the network: the page has no external
-reference, and Chromium runs with background networking disabled and every
-host name resolving to nothing.
+The camera frames the arm automatically from the drawn geometry (hull points
+of the meshes, boxes of the simple shapes) over all the given poses
+(:func:`auto_camera`); a :class:`Camera` overrides it. Nothing reaches the
+network: the page has no external reference, and Chromium runs with
+background networking disabled and every host name resolving to nothing.
 """
 
 from __future__ import annotations
@@ -43,13 +44,14 @@ import select
 import shutil
 import signal
 import subprocess
+import sys
 import tempfile
 import time
 import uuid
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -67,6 +69,7 @@ __all__ = [
     "render_poses",
     "snapshot",
     "write_replay_html",
+    "write_run_snapshots",
 ]
 
 BROWSER_ENV = "FTC_PIN_BROWSER"
@@ -77,7 +80,7 @@ _INSTALL_HINT = (
     f"{BROWSER_ENV}=/path/to/chrome"
 )
 _GEOMETRIES = ("auto", "visual", "simple")
-DEFAULT_BACKGROUND = (0.84, 0.87, 0.91)  # light blue-grey: white (Panda) and dark arms show
+DEFAULT_BACKGROUND = (0.74, 0.78, 0.83)  # blue-grey: white (Panda, Z1) and dark arms show
 _ROOT = "robot"  # meshcat node under which the arm lives: /meshcat/robot/...
 _LINK_RGBA = (0.93, 0.55, 0.18, 1.0)
 _JOINT_RGBA = (0.25, 0.27, 0.32, 1.0)
@@ -382,10 +385,9 @@ def _visual_scene(robot) -> _Scene:
             for w in caught:
                 logger.warning("%s, %s: %s", robot.name, geom.name, w.message)
             added = [c for c in window.commands[before:] if c["type"] == "set_object"]
-            for command in added:
-                obj = command.get("object", {}).get("object", {})
-                if obj.get("type") == "_meshfile_object" and obj.get("format") == "dae":
-                    obj["data"] = _split_dae_materials(obj["data"])
+            if parts is None and geom.meshPath.lower().endswith(".dae"):
+                logger.warning("%s: %s is drawn by meshcat's DAE loader, which drops the parts "
+                               "of multi-material meshes", robot.name, geom.meshPath)
             if not added:
                 continue
             objects.extend(added)
@@ -410,8 +412,6 @@ def _visual_scene(robot) -> _Scene:
 # and checked against the vertices Pinocchio (coal/assimp) loaded from the same file.
 
 _COLLADA_NS = "http://www.collada.org/2005/11/COLLADASchema"
-_PRIMITIVES = ("triangles", "polylist", "polygons", "trifans", "tristrips", "lines",
-               "linestrips")
 _DEFAULT_RGB = (0.7, 0.7, 0.7)
 
 
@@ -503,9 +503,9 @@ def _read_collada(path: str, mtime_ns: int, size: int) -> list:
             kind = prim.tag[len(ns):]
             if kind in ("lines", "linestrips"):
                 continue
+            if kind in ("trifans", "tristrips"):
+                raise ValueError(f"unsupported primitive <{kind}>")
             if kind not in ("triangles", "polylist", "polygons"):
-                if kind in _PRIMITIVES:
-                    raise ValueError(f"unsupported primitive <{kind}>")
                 continue
             inputs = prim.findall(ns + "input")
             stride = max(int(i.get("offset", "0")) for i in inputs) + 1
@@ -653,61 +653,6 @@ def _mesh_object(vertices, normals, faces, rgb) -> dict:
     return _mesh_json(geometry, rgb)
 
 
-def _split_dae_materials(text: str) -> str:
-    """Give each material of a Collada mesh its own <geometry> (for meshcat's DAE reader).
-
-    meshcat 0.3.2 merges a DAE into one geometry with one material per
-    *geometry*, so a geometry with several materials (UR5, parts of the Panda)
-    loses all of them and is not drawn. Splitting it, and instancing every part
-    where the geometry was instanced, keeps every part and its colour. Returns
-    the text unchanged if nothing needs splitting or the XML is unexpected.
-    """
-    from xml.etree import ElementTree as ET
-
-    ns = "{" + _COLLADA_NS + "}"
-    try:
-        root = ET.fromstring(text)
-    except ET.ParseError:
-        return text
-    split: dict[str, list[str]] = {}
-    for library in root.iter(ns + "library_geometries"):
-        for geometry in list(library):
-            mesh = geometry.find(ns + "mesh")
-            if mesh is None or not geometry.get("id"):
-                continue
-            prims = [c for c in mesh if c.tag[len(ns):] in _PRIMITIVES]
-            if len({p.get("material") for p in prims}) < 2:
-                continue
-            gid = geometry.get("id")
-            split[gid] = []
-            for k, prim in enumerate(prims):
-                part = ET.SubElement(library, ns + "geometry",
-                                     {"id": f"{gid}__part{k}", "name": f"{gid}__part{k}"})
-                part_mesh = ET.SubElement(part, ns + "mesh")
-                for child in mesh:
-                    if child.tag[len(ns):] not in _PRIMITIVES or child is prim:
-                        part_mesh.append(child)
-                split[gid].append(f"{gid}__part{k}")
-            library.remove(geometry)
-    if not split:
-        return text
-    for parent in root.iter():
-        for inst in list(parent):
-            if inst.tag != ns + "instance_geometry":
-                continue
-            gid = inst.get("url", "").lstrip("#")
-            if gid not in split:
-                continue
-            position = list(parent).index(inst)
-            parent.remove(inst)
-            for k, part_id in enumerate(split[gid]):
-                clone = ET.fromstring(ET.tostring(inst))
-                clone.set("url", "#" + part_id)
-                parent.insert(position + k, clone)
-    ET.register_namespace("", _COLLADA_NS)
-    return ET.tostring(root, encoding="unicode")
-
-
 def _align_y(direction: np.ndarray) -> np.ndarray:
     """Rotation taking +y (three.js cylinder axis) onto ``direction`` (unit)."""
     return pin.Quaternion.FromTwoVectors(np.array([0.0, 1.0, 0.0]), direction).matrix()
@@ -722,7 +667,7 @@ def _simple_scene(robot) -> _Scene:
     pin.updateFramePlacements(model, data)
     pin.computeJointJacobians(model, data, q0)
     # segments in the parent joint's frame: parent-joint origin -> child joint origin,
-    # and last joint -> each end-effector-like frame (the robot's end effector)
+    # and the end effector's joint -> the end-effector frame
     segments = []  # (parent joint id, start (3,), end (3,))
     for jid in range(1, model.njoints):
         segments.append((model.parents[jid], np.zeros(3),
@@ -796,7 +741,8 @@ def _meshcat_js() -> str:
     spec = importlib.util.find_spec("meshcat")  # no import: meshcat's __init__ is slow
     if spec is None or not spec.submodule_search_locations:
         raise RenderError("meshcat is not installed: pip install meshcat.")
-    path = Path(list(spec.submodule_search_locations)[0]) / "viewer" / "dist" / "main.min.js"
+    package = Path(next(iter(spec.submodule_search_locations)))
+    path = package / "viewer" / "dist" / "main.min.js"
     if not path.is_file():
         raise RenderError(f"meshcat's viewer JavaScript is missing ({path}): reinstall "
                           "meshcat (pip install --force-reinstall meshcat).")
@@ -891,6 +837,10 @@ def _page(title: str, commands: list[dict], config: dict, antialias: bool = True
 <body>
 <div id="meshcat-pane"></div>
 <script>
+window.ftcPinErrors = [];
+window.addEventListener("error", (e) => window.ftcPinErrors.push(String(e.message)));
+</script>
+<script>
 {_meshcat_js()}
 </script>
 <script>
@@ -968,6 +918,11 @@ def _browser_args(browser: str, profile: str, size: tuple[int, int]) -> list[str
     ]
 
 
+_FD_WRAPPER = ("import os, sys; r, w = int(sys.argv[1]), int(sys.argv[2]); "
+               "os.dup2(r, 3); os.dup2(w, 4); os.close(r); os.close(w); "
+               "os.execv(sys.argv[3], sys.argv[3:])")
+
+
 class _Chromium:
     """A headless Chromium driven over the DevTools protocol on a pipe.
 
@@ -987,27 +942,25 @@ class _Chromium:
         self._session: str | None = None
         self.proc: subprocess.Popen | None = None
 
-    def __enter__(self) -> "_Chromium":
+    def __enter__(self) -> _Chromium:
         self._profile = tempfile.mkdtemp(prefix="ftc_pin_chromium_")
         self._log = open(os.path.join(self._profile, "stderr.log"), "wb")
         cmd_r, cmd_w = os.pipe()
         out_r, out_w = os.pipe()
-        # move the child's ends above 10 so that dup2 onto 3 and 4 cannot clobber them
+        # the child's ends, above 10 so that moving them onto 3 and 4 cannot clobber them
         child_r = fcntl.fcntl(cmd_r, fcntl.F_DUPFD_CLOEXEC, 10)
         child_w = fcntl.fcntl(out_w, fcntl.F_DUPFD_CLOEXEC, 10)
         os.close(cmd_r)
         os.close(out_w)
-
-        def child_fds():  # runs in the child, before exec
-            os.dup2(child_r, 3)
-            os.dup2(child_w, 4)
-
+        # a tiny fresh Python moves them to fds 3 and 4, then becomes Chromium (same pid):
+        # no preexec_fn, which is unsafe in a threaded parent
+        command = [sys.executable, "-I", "-S", "-c", _FD_WRAPPER, str(child_r), str(child_w),
+                   *_browser_args(self._browser, self._profile, self._size)]
         t0 = time.monotonic()
         try:
             self.proc = subprocess.Popen(
-                _browser_args(self._browser, self._profile, self._size),
-                stdin=subprocess.DEVNULL, stdout=self._log, stderr=self._log,
-                preexec_fn=child_fds, close_fds=False, start_new_session=True)
+                command, stdin=subprocess.DEVNULL, stdout=self._log, stderr=self._log,
+                pass_fds=(child_r, child_w), start_new_session=True)
         except OSError as exc:
             for fd in (child_r, child_w, cmd_w, out_r):
                 os.close(fd)
@@ -1039,9 +992,12 @@ class _Chromium:
     # -- protocol
     def _send(self, message: dict) -> None:
         data = json.dumps(message).encode() + b"\0"
-        while data:
-            n = os.write(self._wfd, data)
-            data = data[n:]
+        try:
+            while data:
+                data = data[os.write(self._wfd, data):]
+        except BrokenPipeError as exc:
+            raise RenderError("headless Chromium exited unexpectedly (it crashed or was "
+                              "killed); its log: " + self.log_tail()) from exc
 
     def _read(self, deadline: float) -> dict:
         while True:
@@ -1093,8 +1049,7 @@ class _Chromium:
             args = event["params"].get("args", [])
             logger.warning("page console error: %s",
                            " ".join(str(a.get("value", a.get("description", ""))) for a in args))
-        if method.startswith("Network.requestWillBeSent") or method.startswith("Page.load") \
-                or method.startswith("Runtime.exception"):
+        if method.startswith(("Network.requestWillBeSent", "Page.load", "Runtime.exception")):
             self.events.append(event)
 
     def evaluate(self, expression: str, timeout: float | None = None):
@@ -1112,12 +1067,18 @@ class _Chromium:
         """Navigate to ``url`` and wait until the JavaScript ``ready`` is true."""
         self.call("Page.navigate", {"url": url}, session=True)
         deadline = time.monotonic() + (self.timeout if timeout is None else timeout)
+        probe = (f"(window.ftcPinErrors && window.ftcPinErrors.length) ? "
+                 f"'error: ' + window.ftcPinErrors.join('; ') : "
+                 f"(document.readyState === 'complete' && ({ready}))")
         while True:
             try:
-                if self.evaluate(f"document.readyState === 'complete' && ({ready})"):
-                    return
+                state = self.evaluate(probe)
             except RenderError:
-                pass  # the page may not have its scripts yet
+                state = None  # the page may not have its scripts yet
+            if isinstance(state, str) and state.startswith("error: "):
+                raise RenderError(f"the page {url} failed to build its scene: {state[7:]}")
+            if state is True:
+                return
             if time.monotonic() > deadline:
                 raise RenderError(
                     f"the scene did not load within {self.timeout:g} s ({url}); pass a larger "
@@ -1179,13 +1140,15 @@ class _Chromium:
 
 def _as_robot_model(robot):
     """A RobotModel for ``robot``; TwoLinkPointMass becomes the URDF arm with its parameters."""
+    from .two_link import TwoLinkPointMass
+
     if isinstance(getattr(robot, "model", None), pin.Model):
         return robot
-    params = getattr(robot, "params", None)
-    if params is not None and hasattr(params, "l1"):
+    if isinstance(robot, TwoLinkPointMass):
         from .resources import two_link_urdf
         from .robot_model import RobotModel
 
+        params = robot.params
         arm = RobotModel.from_urdf(two_link_urdf(), name=robot.name)
         model = arm.model
         model.jointPlacements[2] = pin.SE3(np.eye(3), np.array([params.l1, 0.0, 0.0]))
@@ -1361,7 +1324,7 @@ def write_replay_html(robot, t, qs, path: str | os.PathLike, fps: float = 25.0, 
 
     Args:
         robot: a :class:`~ftc_pin.RobotModel`.
-        t: sample times [s], shape (n,), increasing.
+        t: sample times [s], shape (n,), non-decreasing.
         qs: configurations, shape (n, nq).
         path: HTML file to write.
         fps: animation frames per second of simulated time [1/s].
@@ -1382,6 +1345,8 @@ def write_replay_html(robot, t, qs, path: str | os.PathLike, fps: float = 25.0, 
                                f"qs; got shape {t.shape}.")
     if not (np.isfinite(fps) and fps > 0):
         raise InvalidParameter(f"fps must be > 0, got {fps!r}.")
+    if int(max_frames) < 1:
+        raise InvalidParameter(f"max_frames must be >= 1, got {max_frames!r}.")
     camera = _check_camera(camera)
     duration = float(t[-1] - t[0])
     n = int(min(max_frames, np.floor(duration * fps) + 1)) if duration > 0 else 1
@@ -1472,6 +1437,73 @@ def render_html(path: str | os.PathLike, *, size: tuple[int, int] = (640, 480),
     return image
 
 
+def write_run_snapshots(robot, result, stages, out_dir: str | os.PathLike, *,
+                        size: tuple[int, int] = (480, 360), columns: int = 3,
+                        fps: float = 25.0) -> str:
+    """Key-moment PNGs, their contact sheet and ``replay.html`` of one simulation run.
+
+    The key moments are the start, every stage start (the scenario's
+    ``Stage(start, label)``) and the end; all are rendered with one browser
+    and one camera framing the whole run. ``replay.html`` needs no browser to
+    be written, so it is written even when the PNGs cannot be rendered.
+
+    Args:
+        robot: the arm the run was simulated on (RobotModel or TwoLinkPointMass).
+        result: a :class:`~ftc_pin.result.SimResult` (uses its ``t`` and ``q``).
+        stages: the scenario's stages, each with ``start`` [s] and ``label``.
+        out_dir: folder written: ``snapshots/t_*.png``, ``snapshots.png``, ``replay.html``.
+        size: size of each snapshot (width, height) [px].
+        columns: images per row of the contact sheet.
+        fps: frame rate of the replay [1/s].
+
+    Returns:
+        A Markdown note for a report, listing what was written (or why the PNGs
+        were skipped).
+    """
+    out = Path(out_dir)
+    t, qs = np.asarray(result.arrays["t"]), np.asarray(result.arrays["q"])
+    stages = sorted(stages, key=lambda st: st.start)
+    replay = write_replay_html(robot, t, qs, out / "replay.html", fps=fps,
+                               title=f"{result.robot} · {result.controller}")
+    moments = sorted({float(t[0]), float(t[-1])}
+                     | {float(st.start) for st in stages if t[0] <= st.start <= t[-1]})
+    idx = [int(np.clip(np.searchsorted(t, m - 1e-12), 0, len(t) - 1)) for m in moments]
+    labels = []
+    for i in idx:
+        active = [st.label for st in stages if st.start <= t[i] + 1e-9]
+        labels.append(f"t = {t[i]:.1f} s" + (f"\n{active[-1]}" if active else ""))
+    replay_note = (f"Interactive replay: [{replay.name}]({replay.name}) (self-contained: "
+                   "opens from disk in any browser, no network).")
+    paths = [out / "snapshots" / f"t_{t[i]:07.3f}s.png" for i in idx]
+    try:
+        camera = auto_camera(robot, qs[:: max(1, len(qs) // 400)], size=size)
+        images = render_poses(robot, qs[idx], size=size, camera=camera, out_paths=paths)
+    except RenderError as exc:  # BrowserNotFound included: the replay is still there
+        logger.warning("pose snapshots skipped: %s", exc)
+        return f"Pose snapshots skipped: {exc}\n\n{replay_note}"
+    sheet = contact_sheet(images, labels, out / "snapshots.png", columns=columns,
+                          title=f"{result.robot} · {result.controller}")
+    listing = ", ".join(f"[{p.name}](snapshots/{p.name})" for p in paths)
+    return (f"![key moments]({sheet.name})\n\nKey moments (start, stage starts, end): "
+            f"{listing}.\n\n{replay_note}")
+
+
+def _label_font(px: int):
+    """DejaVu Sans (shipped by matplotlib: has Greek and combining marks), else Pillow's."""
+    from PIL import ImageFont
+
+    try:
+        from matplotlib import font_manager
+
+        return ImageFont.truetype(font_manager.findfont("DejaVu Sans", fallback_to_default=True),
+                                  px)
+    except (ImportError, OSError, ValueError):
+        try:
+            return ImageFont.load_default(size=px)
+        except TypeError:  # Pillow < 10.1
+            return ImageFont.load_default()
+
+
 def contact_sheet(images: Sequence[np.ndarray], labels: Sequence[str],
                   path: str | os.PathLike, columns: int = 4, *,
                   title: str | None = None) -> Path:
@@ -1488,7 +1520,7 @@ def contact_sheet(images: Sequence[np.ndarray], labels: Sequence[str],
     Returns:
         The path written.
     """
-    from PIL import Image, ImageDraw, ImageFont
+    from PIL import Image, ImageDraw
 
     if len(images) == 0:
         raise InvalidParameter("contact_sheet needs at least one image.")
@@ -1501,10 +1533,7 @@ def contact_sheet(images: Sequence[np.ndarray], labels: Sequence[str],
     w, h = tiles[0].size
     tiles = [tile if tile.size == (w, h) else tile.resize((w, h)) for tile in tiles]
     font_px = max(12, h // 22)
-    try:
-        font = ImageFont.load_default(size=font_px)
-    except TypeError:  # Pillow < 10.1
-        font = ImageFont.load_default()
+    font = _label_font(font_px)
     lines = max(str(label).count("\n") + 1 for label in labels)
     label_h = int(lines * font_px * 1.3) + 10
     title_h = int(font_px * 1.8) if title else 0

@@ -21,13 +21,18 @@ pytestmark = pytest.mark.slow
 ARMS = ("ur5", "panda", "z1", "kinova")   # kinova: continuous joints (nq = 9, nv = 6)
 
 
+class _Runs(dict):
+    """Runs each arm on first use, so one arm's failure does not hide the others'."""
+
+    def __missing__(self, name):
+        robot, _ = load_robot(robot=name)
+        self[name] = (robot, run_arm(robot, controllers=("bc", "ftbceso")))
+        return self[name]
+
+
 @pytest.fixture(scope="module")
 def arm_runs():
-    runs = {}
-    for name in ARMS:
-        robot, _ = load_robot(robot=name)
-        runs[name] = (robot, run_arm(robot, controllers=("bc", "ftbceso")))
-    return runs
+    return _Runs()
 
 
 @pytest.mark.parametrize("name", ARMS)
