@@ -25,7 +25,7 @@ NAMES = {"bc": "BC (54)", "bceso": "BCESO (55)", "ftbceso": "FTBCESO (45)"}
 
 
 def reproduce(out_dir, *, gains: GainSet = PAPER_GAINS, progress=None, figures: bool = True,
-              snapshots: bool = False) -> dict:
+              snapshots: bool = True) -> dict:
     """Run the paper's experiment and write every artefact into ``out_dir``.
 
     Args:
@@ -33,7 +33,8 @@ def reproduce(out_dir, *, gains: GainSet = PAPER_GAINS, progress=None, figures: 
         gains: the gain set (default :data:`~ftc_pin.paper.PAPER_GAINS`).
         progress: callable(controller, fraction) or None.
         figures: write fig4–fig8.
-        snapshots: also render pose snapshots with meshcat (needs Chromium).
+        snapshots: key-moment PNGs, contact sheet (headless Chromium) and replay.html;
+            without a browser the PNGs are skipped and REPORT.md says why.
 
     Returns:
         The content of ``metrics.json`` as a dict.
@@ -59,6 +60,7 @@ def reproduce(out_dir, *, gains: GainSet = PAPER_GAINS, progress=None, figures: 
         "paper_table3": PAPER_TABLE3,
         "wall_time_s": elapsed,
     }
+    summary["theorem1"] = _theorem1(gains, robot, results["ftbceso"])
     for kind, result in results.items():
         result.to_npz(out / f"{kind}.npz")
     (out / "metrics.json").write_text(json.dumps(summary, indent=2))
@@ -68,15 +70,33 @@ def reproduce(out_dir, *, gains: GainSet = PAPER_GAINS, progress=None, figures: 
     snapshot_note = None
     if snapshots:
         snapshot_note = _write_snapshots(results["ftbceso"], scenario, out)
+        summary["snapshots"] = snapshot_note
     (out / "REPORT.md").write_text(report_markdown(summary, figure_paths, snapshot_note))
     return summary
+
+
+def _theorem1(gains: GainSet, robot, result) -> dict:
+    """Theorem 1 / (49) for the FTBCESO run: κ1, κ2 over the visited M(q), φ = ½ ε², T_r."""
+    import numpy as np
+
+    from .metrics import finite_time_bound
+
+    after = result.t >= 2.0
+    eps = float(np.abs(result.disturbance_estimate[after] - result.disturbance[after]).max())
+    z, e2 = result.z[0], result.v[0]  # V2(0) = ½ z0ᵀ z0 + ½ e2ᵀ M e2 with α1(0) ≈ 0 at rest
+    V0 = 0.5 * float(z @ z) + 0.5 * float(e2 @ robot.mass_matrix(result.q[0]) @ e2)
+    bound = finite_time_bound(gains.gains("ftbceso"), robot,
+                              configurations=result.q[::1000], disturbance_bound=eps,
+                              initial_lyapunov=V0)
+    return {"kappa1": bound.kappa1, "kappa2": bound.kappa2, "epsilon": eps, "phi": bound.phi,
+            "residual_V": bound.residual, "settling_time_s": bound.settling_time,
+            "theta0": bound.theta0, "V0": V0}
 
 
 def _write_snapshots(result, scenario, out: Path) -> str:
     from . import snapshots as snap
 
-    robot = paper_robot()
-    return snap.write_run_snapshots(robot, result, scenario.stages, out)
+    return snap.write_run_snapshots(paper_robot(), result, scenario.stages, out)
 
 
 def table3_text(summary: dict) -> str:
@@ -181,6 +201,15 @@ def report_markdown(summary: dict, figure_paths, snapshot_note=None) -> str:
         lines += [f"![{captions.get(name, name)}]({name})", ""]
     if snapshot_note:
         lines += ["## Pose snapshots", "", snapshot_note, ""]
+    th = summary.get("theorem1")
+    if th:
+        lines += ["## Beside the theory (Theorem 1 with (49))", "",
+                  f"For FTBCESO's gains over the configurations visited: κ1 = {th['kappa1']:.3g}, "
+                  f"κ2 = {th['kappa2']:.3g}; the ESO's worst estimation error after 2 s, "
+                  f"ε = {th['epsilon']:.3g} N·m, gives φ = ½ε² = {th['phi']:.3g}, a residual set "
+                  f"V2 ≤ {th['residual_V']:.3g} (38) reached within T_r ≤ {th['settling_time_s']:.3g} s "
+                  f"from V2(0) = {th['V0']:.3g} (39, with θ0 = {th['theta0']}). (39) is evaluated as "
+                  "Lemma 1 (3) with b = (1+β)/2; the printed (39) has typos (see metrics.py).", ""]
     lines += [f"Simulation wall time: {summary['wall_time_s']:.1f} s for the three 30 s runs."]
     return "\n".join(lines) + "\n"
 
@@ -212,13 +241,15 @@ def cmd_reproduce(args) -> int:
     print(table3_text(summary))
     print(f"wrote metrics.json, {', '.join(k + '.npz' for k in CONTROLLER_KINDS)}, fig4-8.png, "
           f"REPORT.md ({summary['wall_time_s']:.1f} s of simulation)")
+    if summary.get("snapshots"):
+        print(summary["snapshots"].splitlines()[0])
     return 0
 
 
 def register(sub) -> None:
     p = sub.add_parser("reproduce", help="regenerate the paper's Table 3 and Figures 4-8")
     p.add_argument("--out", default="out/paper", help="output folder (default out/paper)")
-    p.add_argument("--snapshots", action="store_true",
-                   help="also render pose snapshots and replay.html (needs Chromium)")
+    p.add_argument("--no-snapshots", dest="snapshots", action="store_false",
+                   help="skip the pose snapshots, contact sheet and replay.html")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_reproduce)

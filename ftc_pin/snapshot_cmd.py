@@ -1,0 +1,54 @@
+"""``ftc-pin snapshot``: one pose of an arm rendered off-screen to PNG (meshcat + headless Chromium)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .exceptions import InvalidParameter
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(x) for x in text.lower().split("x"))
+    except ValueError:
+        raise InvalidParameter(f"--size must look like 640x480, got '{text}'.") from None
+    return w, h
+
+
+def cmd_snapshot(args) -> int:
+    from .arm_runs import load_robot
+    from .snapshots import Camera, snapshot
+
+    robot, locked = load_robot(args.urdf, args.robot, lock=args.lock, ee=args.ee,
+                               load_visuals=True)
+    if args.q is not None:
+        q = np.asarray(args.q, dtype=float)
+        if q.shape != (robot.nq,):
+            raise InvalidParameter(f"--q needs {robot.nq} numbers for {robot.name}, got {q.size}.")
+    else:
+        q = np.asarray(robot.home)
+    camera = None
+    if args.camera is not None:
+        if len(args.camera) != 6:
+            raise InvalidParameter("--camera needs 6 numbers: position x y z, target x y z [m].")
+        camera = Camera(position=tuple(args.camera[:3]), target=tuple(args.camera[3:]))
+    path = snapshot(robot, q, args.out, size=_size(args.size), camera=camera)
+    note = f" (locked: {', '.join(locked)})" if locked else ""
+    print(f"wrote {path}: {robot.name}{note} at q = {np.array2string(q, precision=3)}")
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("snapshot", help="render one pose of an arm to PNG, off-screen")
+    group = p.add_mutually_exclusive_group(required=True)
+    group.add_argument("--urdf", metavar="PATH", help="URDF file of a fixed-base arm")
+    group.add_argument("--robot", metavar="NAME", help="example-robot-data name (ur5, panda, ...)")
+    p.add_argument("--lock", nargs="*", metavar="JOINT", default=None,
+                   help="joints held at neutral (default: the arm's gripper joints)")
+    p.add_argument("--ee", metavar="FRAME", help="end-effector frame")
+    p.add_argument("--q", nargs="+", type=float, help="configuration (nq numbers; default home)")
+    p.add_argument("--out", default="snapshot.png", help="PNG file (default snapshot.png)")
+    p.add_argument("--size", default="640x480", help="WxH in pixels (default 640x480)")
+    p.add_argument("--camera", nargs=6, type=float, metavar="X",
+                   help="camera position x y z and target x y z [m] (default: framed automatically)")
+    p.set_defaults(func=cmd_snapshot)
