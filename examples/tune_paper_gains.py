@@ -27,6 +27,7 @@ the funnel. The best gains are printed as a ``GainSet(...)`` to paste into
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import time
 
@@ -36,6 +37,7 @@ from ftc_pin.controllers import GainSet
 from ftc_pin.funnel import Funnel
 from ftc_pin.paper import PAPER_GAINS, PAPER_TABLE3, paper_robot, ratio_error, run_paper, table3
 from ftc_pin.exceptions import FtcPinError
+from ftc_pin.scenario import paper_scenario
 
 # name, lower, upper, log-scaled
 VARIABLES = [
@@ -72,10 +74,17 @@ def vector_from(gains: GainSet) -> np.ndarray:
     return np.array(out)
 
 
-def objective(x) -> float:
+def _scenario(duration: float):
+    return paper_scenario(duration=duration, metrics_window=(min(2.0, duration / 2), duration))
+
+
+def objective(x, duration: float = 30.0) -> float:
+    """J of the module docstring for the decision vector x (duration < 30 s: smoke tests only)."""
     gains = gains_from(x)
+    scenario = _scenario(duration)
     try:
-        metrics = table3(run_paper(gains, robot=paper_robot()))
+        metrics = table3(run_paper(gains, robot=paper_robot(), scenario=scenario),
+                         scenario.metrics_window)
     except FtcPinError:
         return 1e3  # diverged (or invalid): the worst score, never a plausible number
     cost = ratio_error(metrics)["total"]
@@ -96,22 +105,27 @@ def main(argv=None) -> int:
     parser.add_argument("--workers", type=int, default=2, help="parallel processes")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--json", metavar="FILE", help="write the best gains as JSON")
+    parser.add_argument("--duration", type=float, default=30.0,
+                        help="simulated time [s] (30 = the paper; shorter only as a smoke test)")
+    parser.add_argument("--no-show", action="store_true", help="accepted for CI; nothing is shown")
     args = parser.parse_args(argv)
+    cost = functools.partial(objective, duration=args.duration)
     from scipy.optimize import differential_evolution
 
     bounds = [(np.log10(lo), np.log10(hi)) if log else (lo, hi) for _, lo, hi, log in VARIABLES]
     x0 = vector_from(PAPER_GAINS)
     start = time.perf_counter()
-    print(f"start: J = {objective(x0):.4f} with the shipped PAPER_GAINS", flush=True)
+    print(f"start: J = {cost(x0):.4f} with the shipped PAPER_GAINS", flush=True)
 
-    result = differential_evolution(objective, bounds, x0=x0, maxiter=args.maxiter,
+    result = differential_evolution(cost, bounds, x0=x0, maxiter=args.maxiter,
                                     popsize=args.popsize, seed=args.seed, workers=args.workers,
                                     updating="deferred", polish=False, tol=1e-3,
                                     callback=lambda xk, convergence=None: print(
                                         f"  {time.perf_counter() - start:7.0f} s  generation done",
                                         flush=True))
     best = gains_from(result.x)
-    metrics = table3(run_paper(best))
+    scenario = _scenario(args.duration)
+    metrics = table3(run_paper(best, scenario=scenario), scenario.metrics_window)
     print(f"done in {time.perf_counter() - start:.0f} s, {result.nfev} evaluations, "
           f"J = {result.fun:.4f}")
     for kind, m in metrics.items():

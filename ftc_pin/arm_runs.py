@@ -148,9 +148,10 @@ def cmd_simulate(args) -> int:
 
         visual, _ = load_robot(args.urdf, args.robot, lock=args.lock, ee=args.ee,
                                load_visuals=True)
-        note = snap.write_run_snapshots(visual, run["results"][kinds[-1]], scenario.stages,
-                                        Path(args.out))
-        print(note)
+        snap.write_run_snapshots(visual, run["results"][kinds[-1]], scenario.stages,
+                                 Path(args.out))
+        print(f"wrote {args.out}/snapshots.png (key moments), {args.out}/snapshots/*.png and "
+              f"{args.out}/replay.html")
     return 0
 
 

@@ -74,10 +74,10 @@ def rk_step(f: Callable, t: float, y, h: float, scheme: ButcherTableau,
     ks = []
     for ai, ci in zip(scheme.a, scheme.c):
         if ks:
-            incr = ai[0] * ks[0]
-            for aij, kj in zip(ai[1:], ks[1:]):
+            incr = None
+            for aij, kj in zip(ai, ks):
                 if aij:
-                    incr = incr + aij * kj
+                    incr = aij * kj if incr is None else incr + aij * kj
             yi = add(y, incr, h)
         else:
             yi = y

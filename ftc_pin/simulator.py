@@ -97,14 +97,11 @@ def simulate(controller: BacksteppingController, scenario: Scenario, plant=None,
     # ------------------------------------------------------------ records
     rec = {
         "t": times,
-        "q": np.empty((n + 1, nq)), "v": np.empty((n + 1, nv)),
         "q_ref": np.empty((n + 1, nq)), "v_ref": np.empty((n + 1, nv)),
         "e": np.empty((n + 1, nv)), "z": np.empty((n + 1, nv)),
         "u": np.empty((n + 1, nv)), "tau": np.empty((n + 1, nv)),
         "x_hat": np.empty((n + 1, 3, nv)),
-        "disturbance": np.empty((n + 1, nv)), "disturbance_estimate": np.empty((n + 1, nv)),
         "mu": funnel.mu(times),
-        "outside": np.empty((n + 1, nv), dtype=bool),
         "saturated": np.empty((n + 1, nv), dtype=bool),
     }
     lower, upper = funnel.bounds(times, nv)
@@ -149,6 +146,13 @@ def simulate(controller: BacksteppingController, scenario: Scenario, plant=None,
 
     actuators.prepare(times)
     y = np.concatenate([q, x1h, v, x2h, x3h])
+    # Per-step rows, split into the result's arrays after the loop.
+    states = np.empty((n + 1, y.size))
+    accelerations = np.empty((n + 1, nv))
+    inside = np.empty((n + 1, nv), dtype=bool)
+    masses = np.empty((n + 1, nv, nv))
+    coriolis = np.empty((n + 1, nv, nv))
+    gravity = np.empty((n + 1, nv))
     report_every = max(1, n // 100)
     for k in range(n + 1):
         t = times[k]
@@ -162,26 +166,21 @@ def simulate(controller: BacksteppingController, scenario: Scenario, plant=None,
             _diverged(t, names, u, "commanded torque u", q, v)
         tau = actuators.applied_torque_at(k, u)
 
-        rec["q"][k] = q
-        rec["v"][k] = v
+        states[k] = y
         rec["e"][k] = out.e1
         rec["z"][k] = out.z
         rec["u"][k] = u
         rec["tau"][k] = tau
-        rec["x_hat"][k, 0] = x1h if euclidean else plant.difference(neutral, x1h)
-        rec["x_hat"][k, 1] = x2h
-        rec["x_hat"][k, 2] = x3h
-        rec["outside"][k] = ~out.inside
+        inside[k] = out.inside
+        masses[k] = terms.mass_matrix
+        coriolis[k] = terms.coriolis_matrix
+        gravity[k] = terms.gravity
 
         if k < n:
             y_next, k1 = rk_step(lambda ts, ys: f(ts, ys, u, tau), t, y, dt, scheme, add)
         else:
             k1 = f(t, y, u, tau)
-        a_k = k1[2 * nv:3 * nv]
-        # Δd of (16) with the nominal model's M, C, G at (q_k, v_k) and the true q̈_k.
-        rec["disturbance"][k] = u - (terms.mass_matrix @ a_k + terms.coriolis_matrix @ v
-                                     + terms.gravity)
-        rec["disturbance_estimate"][k] = -(terms.mass_matrix @ x3h)
+        accelerations[k] = k1[2 * nv:3 * nv]
         if k < n:
             if not math.isfinite(y_next.sum()):
                 parts = (("joint position q", y_next[iq:ix1]), ("ESO estimate x̂1", y_next[ix1:iv]),
@@ -200,6 +199,18 @@ def simulate(controller: BacksteppingController, scenario: Scenario, plant=None,
             y = y_next
         if progress is not None and (k % report_every == 0 or k == n):
             progress(k / n)
+    rec["q"] = states[:, iq:ix1]
+    rec["v"] = states[:, iv:ix2]
+    x1_hat = states[:, ix1:iv]
+    rec["x_hat"][:, 0] = x1_hat if euclidean else [plant.difference(neutral, x) for x in x1_hat]
+    rec["x_hat"][:, 1] = states[:, ix2:ix3]
+    rec["x_hat"][:, 2] = states[:, ix3:]
+    rec["outside"] = ~inside
+    # Δd of (16) with the nominal model's M, C, G at (q_k, v_k) and the true q̈_k.
+    rec["disturbance"] = rec["u"] - (np.einsum("kij,kj->ki", masses, accelerations)
+                                     + np.einsum("kij,kj->ki", coriolis, rec["v"]) + gravity)
+    rec["disturbance_estimate"] = -np.einsum("kij,kj->ki", masses, rec["x_hat"][:, 2])
+    rec["q"], rec["v"] = np.ascontiguousarray(rec["q"]), np.ascontiguousarray(rec["v"])
     rec["q_ref"][:] = q_ref_all
     if euclidean:
         rec["position"] = rec["q"] - neutral
