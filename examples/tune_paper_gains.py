@@ -78,8 +78,19 @@ def _scenario(duration: float):
     return paper_scenario(duration=duration, metrics_window=(min(2.0, duration / 2), duration))
 
 
-def objective(x, duration: float = 30.0) -> float:
-    """J of the module docstring for the decision vector x (duration < 30 s: smoke tests only)."""
+def objective(x, duration: float = 30.0, log: str | None = None) -> float:
+    """J of the module docstring for the decision vector x (duration < 30 s: smoke tests only).
+
+    With ``log``, every evaluation is appended to that file as one JSON line.
+    """
+    cost = _objective(x, duration)
+    if log:
+        with open(log, "a") as fh:
+            fh.write(json.dumps({"J": cost, "x": [float(v) for v in x]}) + "\n")
+    return cost
+
+
+def _objective(x, duration: float) -> float:
     gains = gains_from(x)
     scenario = _scenario(duration)
     try:
@@ -107,9 +118,10 @@ def main(argv=None) -> int:
     parser.add_argument("--json", metavar="FILE", help="write the best gains as JSON")
     parser.add_argument("--duration", type=float, default=30.0,
                         help="simulated time [s] (30 = the paper; shorter only as a smoke test)")
+    parser.add_argument("--log", metavar="FILE", help="append every evaluation (J, x) as JSON lines")
     parser.add_argument("--no-show", action="store_true", help="accepted for CI; nothing is shown")
     args = parser.parse_args(argv)
-    cost = functools.partial(objective, duration=args.duration)
+    cost = functools.partial(objective, duration=args.duration, log=args.log)
     from scipy.optimize import differential_evolution
 
     bounds = [(np.log10(lo), np.log10(hi)) if log else (lo, hi) for _, lo, hi, log in VARIABLES]

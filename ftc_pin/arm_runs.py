@@ -115,11 +115,57 @@ def load_robot(urdf=None, robot=None, *, lock=None, ee=None, load_visuals=False)
     return model, (tuple(locked) if lock is None else ())
 
 
+def add_robot_arguments(parser) -> None:
+    """--urdf | --robot, --lock, --ee: how every sub-command names its arm."""
+    group = parser.add_mutually_exclusive_group(required=True)
+    group.add_argument("--urdf", metavar="PATH", help="URDF file of a fixed-base arm")
+    group.add_argument("--robot", metavar="NAME", help="example-robot-data name (ur5, panda, ...)")
+    parser.add_argument("--lock", nargs="*", metavar="JOINT", default=None,
+                        help="joints held at neutral (default: the arm's gripper joints)")
+    parser.add_argument("--ee", metavar="FRAME", help="end-effector frame (default: a tool frame)")
+
+
+def robot_from_args(args, *, load_visuals: bool = False):
+    """(RobotModel, joints locked by default) from the arguments of :func:`add_robot_arguments`."""
+    return load_robot(args.urdf, args.robot, lock=args.lock, ee=args.ee,
+                      load_visuals=load_visuals)
+
+
+def showcase(arm: str, argv=None, description: str = "") -> int:
+    """The body of the per-arm example scripts: all three controllers, outputs, a table."""
+    import argparse
+
+    from .reproduce import Progress
+
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--out", default=f"out/{arm}")
+    parser.add_argument("--duration", type=float, default=30.0, help="[s]")
+    parser.add_argument("--payload", type=float, default=None, help="extra plant mass at the EE [kg]")
+    parser.add_argument("--snapshots", action="store_true", help="key-moment PNGs + replay.html")
+    parser.add_argument("--no-show", action="store_true", help="accepted for CI; nothing is shown")
+    args = parser.parse_args(argv)
+    robot, locked = load_robot(robot=arm)
+    if locked:
+        print("locked by default:", ", ".join(locked))
+    plant = with_payload(robot, args.payload) if args.payload else None
+    run = run_arm(robot, scenario=default_scenario(robot, duration=args.duration), plant=plant,
+                  progress=Progress())
+    print(summary_table(write_outputs(run, robot, args.out, plant=plant)))
+    if args.snapshots:
+        from . import snapshots
+
+        visual, _ = load_robot(robot=arm, load_visuals=True)
+        snapshots.write_run_snapshots(visual, run["results"]["ftbceso"], run["scenario"].stages,
+                                      args.out)
+    print(f"see {args.out}/")
+    return 0
+
+
 def cmd_simulate(args) -> int:
     from .reproduce import Progress
     from .scenario_file import load_scenario_file
 
-    robot, auto_locked = load_robot(args.urdf, args.robot, lock=args.lock, ee=args.ee)
+    robot, auto_locked = robot_from_args(args)
     if auto_locked:
         print(f"{robot.name}: gripper joints locked by default: {', '.join(auto_locked)} "
               "(use --lock to choose)")
@@ -146,8 +192,7 @@ def cmd_simulate(args) -> int:
     if getattr(args, "snapshots", False):
         from . import snapshots as snap
 
-        visual, _ = load_robot(args.urdf, args.robot, lock=args.lock, ee=args.ee,
-                               load_visuals=True)
+        visual, _ = robot_from_args(args, load_visuals=True)
         snap.write_run_snapshots(visual, run["results"][kinds[-1]], scenario.stages,
                                  Path(args.out))
         print(f"wrote {args.out}/snapshots.png (key moments), {args.out}/snapshots/*.png and "
@@ -157,13 +202,8 @@ def cmd_simulate(args) -> int:
 
 def register(sub) -> None:
     p = sub.add_parser("simulate", help="run BC / BCESO / FTBCESO on any URDF arm")
-    group = p.add_mutually_exclusive_group(required=True)
-    group.add_argument("--urdf", metavar="PATH", help="URDF file of a fixed-base arm")
-    group.add_argument("--robot", metavar="NAME", help="example-robot-data name (ur5, panda, ...)")
+    add_robot_arguments(p)
     p.add_argument("--controller", choices=[*CONTROLLER_KINDS, "all"], default="all")
-    p.add_argument("--ee", metavar="FRAME", help="end-effector frame")
-    p.add_argument("--lock", nargs="*", metavar="JOINT", default=None,
-                   help="joints held at neutral (default: the arm's gripper joints)")
     p.add_argument("--scenario", metavar="FILE.toml", help="override scenario/gain fields")
     p.add_argument("--duration", type=float, default=30.0, help="[s] (default 30)")
     p.add_argument("--dt", type=float, default=1e-3, help="[s] (default 0.001)")

@@ -16,27 +16,6 @@ from .exceptions import FtcPinError
 logger = logging.getLogger("ftc_pin")
 
 
-def _load_robot(args, *, load_visuals=False):
-    from .robot_model import RobotModel
-
-    locked = list(getattr(args, "lock", None) or [])
-    ee = getattr(args, "ee", None)
-    if getattr(args, "urdf", None):
-        return RobotModel.from_urdf(args.urdf, locked_joints=locked, end_effector=ee,
-                                    load_visuals=load_visuals)
-    return RobotModel.from_example(args.robot, locked_joints=locked, end_effector=ee,
-                                   load_visuals=load_visuals)
-
-
-def _add_robot_args(p, *, required=True):
-    group = p.add_mutually_exclusive_group(required=required)
-    group.add_argument("--urdf", metavar="PATH", help="URDF file of a fixed-base arm")
-    group.add_argument("--robot", metavar="NAME", help="example-robot-data name (ur5, panda, ...)")
-    p.add_argument("--lock", nargs="*", metavar="JOINT", default=None,
-                   help="joints held at their neutral value (e.g. gripper fingers)")
-    p.add_argument("--ee", metavar="FRAME", help="end-effector frame (default: last body frame)")
-
-
 def _vector(text, size, name):
     from .exceptions import InvalidState
 
@@ -47,7 +26,9 @@ def _vector(text, size, name):
 
 
 def cmd_dynamics(args) -> int:
-    robot = _load_robot(args)
+    from .arm_runs import robot_from_args
+
+    robot, _ = robot_from_args(args)
     q = _vector(args.q, robot.nq, "q") if args.q is not None else np.asarray(robot.home)
     v = _vector(args.v, robot.nv, "v")
     np.set_printoptions(precision=6, suppress=True, linewidth=120)
@@ -79,8 +60,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
     sub = parser.add_subparsers(dest="command", required=True)
 
+    from .arm_runs import add_robot_arguments
+
     p = sub.add_parser("dynamics", help="print M, C, G at a state")
-    _add_robot_args(p)
+    add_robot_arguments(p)
     p.add_argument("--q", nargs="+", type=float, help="configuration (nq numbers; default home)")
     p.add_argument("--v", nargs="+", type=float, help="velocity (nv numbers; default 0)")
     p.set_defaults(func=cmd_dynamics)
@@ -115,6 +98,11 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("ftc-pin: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # output piped into `head` and closed: not an error
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

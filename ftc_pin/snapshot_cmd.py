@@ -16,11 +16,10 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def cmd_snapshot(args) -> int:
-    from .arm_runs import load_robot
+    from .arm_runs import robot_from_args
     from .snapshots import Camera, snapshot
 
-    robot, locked = load_robot(args.urdf, args.robot, lock=args.lock, ee=args.ee,
-                               load_visuals=True)
+    robot, locked = robot_from_args(args, load_visuals=True)
     if args.q is not None:
         q = np.asarray(args.q, dtype=float)
         if q.shape != (robot.nq,):
@@ -39,13 +38,10 @@ def cmd_snapshot(args) -> int:
 
 
 def register(sub) -> None:
+    from .arm_runs import add_robot_arguments
+
     p = sub.add_parser("snapshot", help="render one pose of an arm to PNG, off-screen")
-    group = p.add_mutually_exclusive_group(required=True)
-    group.add_argument("--urdf", metavar="PATH", help="URDF file of a fixed-base arm")
-    group.add_argument("--robot", metavar="NAME", help="example-robot-data name (ur5, panda, ...)")
-    p.add_argument("--lock", nargs="*", metavar="JOINT", default=None,
-                   help="joints held at neutral (default: the arm's gripper joints)")
-    p.add_argument("--ee", metavar="FRAME", help="end-effector frame")
+    add_robot_arguments(p)
     p.add_argument("--q", nargs="+", type=float, help="configuration (nq numbers; default home)")
     p.add_argument("--out", default="snapshot.png", help="PNG file (default snapshot.png)")
     p.add_argument("--size", default="640x480", help="WxH in pixels (default 640x480)")
