@@ -165,3 +165,22 @@ def test_missing_effort_limits_can_be_supplied(tmp_path):
                 "--quiet")
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "o" / "metrics.json").is_file()
+
+
+def test_scenario_file_is_read(tmp_path):
+    """load_scenario_file reads TOML into the dataclasses; a file that is not TOML is refused."""
+    from ftc_pin.scenario_file import load_scenario_file
+
+    robot = ftc_pin.TwoLinkPointMass()
+    sc = default_scenario(robot, duration=2.0)
+    good = tmp_path / "s.toml"
+    good.write_text('integrator = "rk4"\n[external_force]\nforce = [0.0, 0.0, -3.0]\n'
+                    '[[faults]]\nkind = "hard_over"\nonset = 1.0\njoints = ["joint2"]\n'
+                    'direction = -1.0\n')
+    new, _ = load_scenario_file(good, sc)
+    assert new.integrator == "rk4" and new.external_force.force[2] == -3.0
+    assert type(new.faults[0]).__name__ == "HardOver" and new.faults[0].joints == ("joint2",)
+    bad = tmp_path / "bad.toml"
+    bad.write_text("duration = = 3")
+    with pytest.raises(ftc_pin.ScenarioError, match="not valid TOML"):
+        load_scenario_file(bad, sc)

@@ -141,3 +141,16 @@ def test_gain_set_is_the_shipped_one(paper_run):
     """The run used PAPER_GAINS (Remark 7 structure recorded in metrics.json)."""
     _, summary = paper_run
     assert summary["gains"] == PAPER_GAINS.as_dict()
+
+
+def test_key_moment_snapshots_and_replay(paper_run):
+    """reproduce writes key-moment PNGs, a contact sheet and a self-contained replay.html."""
+    import matplotlib.image as mpimg
+
+    out, _ = paper_run
+    pngs = sorted((out / "snapshots").glob("t_*.png"))
+    assert [p.name for p in pngs][:1] == ["t_000.000s.png"] and len(pngs) == 5  # 0, 10, 15, 20, 30 s
+    sheet = mpimg.imread(out / "snapshots.png")[..., :3]
+    assert (sheet < 0.95).any(axis=2).mean() > 0.2
+    html = (out / "replay.html").read_text()
+    assert "<script" in html and "http://" not in html.split("<script", 1)[0]
