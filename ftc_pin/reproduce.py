@@ -185,6 +185,7 @@ def report_markdown(summary: dict, figure_paths, snapshot_note=None) -> str:
         f"(sig_ε smoothing ε = {g['smoothing']} in α1 only)",
         f"- Funnel: μ0 = {f['mu0']} rad, μ∞ = {f['mu_inf']} rad, κf = {f['decay']} 1/s, "
         f"σ1 = {f['sigma_lower']}, σ2 = {f['sigma_upper']}",
+        f"- Cross term −Λ H e_z with Λ = {g.get('z_weight', 1.0)} (1 is the paper's law (33) exactly)",
         "",
         "## Figures",
         "",
