@@ -7,7 +7,10 @@ search over the simulated paper scenario (the paper used a genetic
 algorithm) whose objective is stated there: match the paper's ratios between
 the controllers, ISE 2613 : 423 : 225 and IAE 4989 : 3105 : 2475 (and, with
 e1 in degrees, their magnitudes), with every run of BCESO and FTBCESO inside
-the funnel. Remark 7 holds by construction (:class:`~ftc_pin.controllers.GainSet`):
+the funnel. The shipped values are the best of 112 evaluations
+(``--maxiter 6 --popsize 2 --seed 1``, 18 min on this 2-core machine, J = 0.1435
+against 0.4415 for the hand-picked start), rounded to three digits.
+Remark 7 holds by construction (:class:`~ftc_pin.controllers.GainSet`):
 BCESO inherits BC's K10, K20; FTBCESO keeps BCESO's and adds K11, K21, β.
 """
 
@@ -38,10 +41,10 @@ PAPER_TABLE3 = {
 
 #: ftc_pin's stand-in for the missing Table 2 (see the module docstring).
 PAPER_GAINS = GainSet(
-    k10=5.0, k20=20.0,                 # BC (54); inherited by BCESO and FTBCESO
-    k11=2.0, k21=5.0, beta=0.5,        # FTBCESO's fractional terms (45)
-    eso_bandwidth=5.0,                 # ESO (19): σ1 = 3ω, σ2 = 3ω², σ3 = ω³ [rad/s]
-    funnel=Funnel(mu0=0.8, mu_inf=0.02, decay=1.0, sigma_lower=1.0, sigma_upper=1.0),
+    k10=37.7, k20=6.28,                # BC (54); inherited by BCESO and FTBCESO
+    k11=0.144, k21=2.41, beta=0.429,   # FTBCESO's fractional terms (45)
+    eso_bandwidth=3.99,                # ESO (19): σ1 = 3ω, σ2 = 3ω², σ3 = ω³ [rad/s]
+    funnel=Funnel(mu0=0.8, mu_inf=0.0257, decay=1.31, sigma_lower=1.0, sigma_upper=1.0),
 )
 
 
