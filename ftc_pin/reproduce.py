@@ -224,12 +224,17 @@ class Progress:
 
     def __call__(self, label: str, fraction: float):
         pct = int(round(100 * fraction))
-        if (label, pct // 5) == self._last:
+        tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        step = 5 if tty else 25  # a log file gets a few lines, a terminal a live bar
+        if (label, pct // step) == self._last:
             return
-        self._last = (label, pct // 5)
+        self._last = (label, pct // step)
         bar = "#" * (pct // 5) + "." * (20 - pct // 5)
-        end = "\n" if pct >= 100 else ""
-        self.stream.write(f"\r  {label:8s} [{bar}] {pct:3d}%{end}")
+        if tty:
+            end = "\n" if pct >= 100 else ""
+            self.stream.write(f"\r  {label:8s} [{bar}] {pct:3d}%{end}")
+        else:
+            self.stream.write(f"  {label:8s} [{bar}] {pct:3d}%\n")
         self.stream.flush()
 
 
@@ -243,7 +248,9 @@ def cmd_reproduce(args) -> int:
     print(f"wrote metrics.json, {', '.join(k + '.npz' for k in CONTROLLER_KINDS)}, fig4-8.png, "
           f"REPORT.md ({summary['wall_time_s']:.1f} s of simulation)")
     if summary.get("snapshots"):
-        print(summary["snapshots"].splitlines()[0])
+        print(f"wrote snapshots.png (key moments), snapshots/*.png and replay.html into {out}/"
+              if "skipped" not in summary["snapshots"] else
+              "pose snapshots skipped (no headless Chromium); replay.html written — see REPORT.md")
     return 0
 
 
