@@ -100,7 +100,7 @@ def figure_errors(results: dict, stages=(), zoom=(2.0, None)):
         ax.set_ylabel(f"$e_{{1}}$ {first.joint_names[i]}\n[rad]")
         _stages(ax, stages)
         # zoomed inset of the errors after the transient
-        inset = ax.inset_axes([0.42, 0.50, 0.56, 0.46])
+        inset = ax.inset_axes([0.42, 0.50, 0.56, 0.46], zorder=10)
         mask = (t >= t0) & (t <= t1)
         peak = 0.0
         for kind, r in results.items():
@@ -113,6 +113,8 @@ def figure_errors(results: dict, stages=(), zoom=(2.0, None)):
             inset.set_ylim(-1.3 * peak, 1.3 * peak)
         inset.set_xlim(t0, t1)
         inset.tick_params(labelsize=7)
+        inset.patch.set_facecolor("white")
+        inset.patch.set_alpha(1.0)
         inset.set_title(f"zoom {t0:g}–{t1:g} s", fontsize=7)
         _stages(inset, stages)
     return _finish(fig, axes)
