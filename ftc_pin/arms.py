@@ -171,6 +171,18 @@ def with_payload(model, mass: float, *, name_suffix: str = "+payload"):
         raise InvalidParameter(f"payload must be a positive mass [kg], got {mass!r}.")
     if getattr(model, "urdf_path", None) is None:
         raise InvalidParameter("a payload needs a URDF-based RobotModel (from_urdf/from_example).")
+
+    # yourdfpy warns about every package:// mesh it does not resolve; meshes are not needed here.
+    yourdfpy_logger = logging.getLogger("yourdfpy")
+    level = yourdfpy_logger.level
+    yourdfpy_logger.setLevel(logging.ERROR)
+    try:
+        return _with_payload(yourdfpy, model, mass, name_suffix)
+    finally:
+        yourdfpy_logger.setLevel(level)
+
+
+def _with_payload(yourdfpy, model, mass: float, name_suffix: str):
     from .robot_model import RobotModel
 
     urdf = yourdfpy.URDF.load(model.urdf_path, load_meshes=False, build_scene_graph=False,

@@ -1,5 +1,6 @@
 """Registry of the CLI sub-commands that live beside their code (reproduce, simulate, ...)."""
 
-from . import arm_runs, benchmark, reproduce, snapshot_cmd
+from . import arm_runs, benchmark, campaign, reproduce, snapshot_cmd, tune
 
-REGISTRY: list = [reproduce.register, arm_runs.register, snapshot_cmd.register, benchmark.register]
+REGISTRY: list = [reproduce.register, arm_runs.register, snapshot_cmd.register, benchmark.register,
+                  campaign.register, tune.register]

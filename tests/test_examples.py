@@ -17,6 +17,7 @@ ARGS = {
     "ur5_ftbceso.py": ["--duration", "0.5"],
     "panda_ftbceso.py": ["--duration", "0.5"],
     "compare_arms.py": ["--arms", "two_link", "z1", "--duration", "0.5"],
+    "fault_campaign.py": ["--runs", "3", "--duration", "0.5"],
 }
 
 

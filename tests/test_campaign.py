@@ -1,0 +1,213 @@
+"""Fault campaigns (ftc_pin.campaign): sampling, batching, executors, kills and resume."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import logging
+import multiprocessing
+import os
+import signal
+
+import numpy as np
+import pytest
+
+from ftc_pin import campaign as campaign_module
+from ftc_pin.actuators import BiasFault, FloatFault, HardOver, LossOfEffectiveness
+from ftc_pin.campaign import (Campaign, CampaignError, CampaignSpec, RobotSource, read_table,
+                              run_campaign)
+from ftc_pin.exceptions import SimulationDiverged
+from ftc_pin.metrics import run_metrics
+from ftc_pin.scenario import paper_scenario
+from ftc_pin.simulator import simulate
+
+RUNS = 6
+
+
+def _campaign(**kw) -> Campaign:
+    options = dict(scenario=paper_scenario(duration=1.0, metrics_window=(0.2, 1.0)), runs=RUNS,
+                   seed=7, batch_size=2)
+    options.update(kw)
+    return Campaign.create(RobotSource("paper"), **options)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The campaign run in this process: (campaign, CSV text, rows)."""
+    camp = _campaign()
+    out = tmp_path_factory.mktemp("reference")
+    result = run_campaign(camp, out)
+    assert result.complete
+    return camp, (out / "runs.csv").read_text(), result.rows
+
+
+@pytest.fixture(scope="module")
+def dask_client():
+    import distributed
+
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                       dashboard_address=None, silence_logs=logging.ERROR)
+    client = distributed.Client(cluster)
+    yield client
+    client.close()
+    cluster.close()
+
+
+def test_a_sample_is_a_pure_function_of_seed_and_id():
+    """Sample i's parameters do not depend on the campaign's size or on other samples."""
+    small, large = _campaign(runs=3), _campaign(runs=50)
+    assert [small.sample(i) for i in range(3)] == [large.sample(i) for i in range(3)]
+    assert small.sample(1) != _campaign(seed=8).sample(1)
+    spec = large.spec
+    for s in (large.sample(i) for i in range(50)):
+        assert s.fault_kind in spec.fault_kinds and s.payload_kg in spec.payloads
+        assert spec.fault_onset[0] <= s.fault_onset <= spec.fault_onset[1]
+        assert spec.fault_magnitude[0] <= s.fault_magnitude <= spec.fault_magnitude[1]
+        assert max(abs(e) for e in s.initial_error) <= spec.initial_error
+
+
+def test_sampled_scenario_applies_the_magnitude_scale():
+    """m maps to α = 1 − m (LOE), ±m·scale (bias), m·transient seconds (float, hard-over)."""
+    kinds = ("loss_of_effectiveness", "bias", "float", "hard_over")
+    camp = _campaign(runs=40, spec=CampaignSpec(fault_kinds=kinds, bias_scale=10.0))
+    robot = camp.robot.load()
+    seen = set()
+    for s in (camp.sample(i) for i in range(40)):
+        (fault,) = camp.scenario_for(s, robot).faults
+        seen.add(s.fault_kind)
+        if isinstance(fault, LossOfEffectiveness):
+            assert fault.effectiveness == pytest.approx(1 - s.fault_magnitude)
+        elif isinstance(fault, BiasFault):
+            assert abs(fault.bias[0]) == pytest.approx(10.0 * s.fault_magnitude)
+        else:
+            assert isinstance(fault, (FloatFault, HardOver))
+            assert fault.end - fault.onset == pytest.approx(s.fault_magnitude * 1.0)
+    assert seen == set(kinds)
+
+
+def test_batched_rows_are_byte_identical_to_each_sample_run_alone(reference, tmp_path):
+    """The table of lockstep batches equals, byte for byte, the one of one-sample batches."""
+    _, text, _ = reference
+    result = run_campaign(_campaign(batch_size=1), tmp_path)
+    assert result.complete and (tmp_path / "runs.csv").read_text() == text
+
+
+def test_exact_campaign_rows_are_simulate_run_alone(tmp_path):
+    """Exact mode: each row's indices equal run_metrics(simulate(...)) (diverged: same time)."""
+    camp = _campaign(runs=3, exact=True)
+    rows = run_campaign(camp, tmp_path, plots=False).rows
+    robot = camp.robot.load()
+    for row in rows:
+        s = camp.sample(row["sample"])
+        scenario = camp.scenario_for(s, robot)
+        controller = camp.gains.controller(row["controller"], robot)
+        plant = None if s.payload_kg == 0 else camp.robot.plant(s.payload_kg)
+        if row["status"] == "diverged":
+            with pytest.raises(SimulationDiverged) as info:
+                simulate(controller, scenario, plant=plant)
+            assert row["diverged_at"] == info.value.time and row["ise"] == np.inf
+            continue
+        assert row["status"] == "ok"
+        m = run_metrics(simulate(controller, scenario, plant=plant), scenario.metrics_window)
+        for key, value in m.as_dict().items():
+            if key != "window":
+                assert row[key] == pytest.approx(value, rel=1e-12, abs=0), key
+
+
+def test_failed_runs_carry_honest_markers(reference):
+    """Diverged rows have inf error indices and a time; no row holds NaN; ok rows are finite."""
+    camp, _, rows = reference
+    assert len(rows) == RUNS * len(camp.controllers)
+    assert {r["status"] for r in rows} <= {"ok", "diverged", "error"}
+    for r in rows:
+        numbers = [v for k, v in r.items() if isinstance(v, float)]
+        assert not any(np.isnan(numbers))
+        if r["status"] == "ok":
+            assert np.isfinite(r["ise"]) and r["diverged_at"] is None and not r["diverged"]
+        else:
+            assert r["ise"] == np.inf and r["error"]
+            assert r["diverged"] == (r["status"] == "diverged")
+
+
+def test_dask_local_cluster_gives_the_local_table(reference, dask_client, tmp_path):
+    """A campaign on a distributed.LocalCluster (2 worker processes) writes the local table."""
+    camp, text, _ = reference
+    result = run_campaign(camp, tmp_path, client=dask_client)
+    assert result.complete and (tmp_path / "runs.csv").read_text() == text
+
+
+def test_killing_a_dask_worker_mid_campaign_loses_no_rows(reference, dask_client, tmp_path):
+    """SIGKILL of a Dask worker after the first task: the campaign completes with the same table."""
+    camp, text, _ = reference
+    killed, after = [], []
+
+    def kill_one(rows):
+        if killed:
+            after.append(rows[0]["sample"])
+        else:
+            address, pid = sorted(dask_client.run(os.getpid).items())[0]
+            os.kill(pid, signal.SIGKILL)
+            killed.append(pid)
+
+    result = run_campaign(_campaign(batch_size=1), tmp_path, client=dask_client,
+                          on_chunk=kill_one)
+    assert killed and len(after) == RUNS - 1      # the kill came before the other tasks ended
+    assert result.complete
+    assert (tmp_path / "runs.csv").read_text() == text
+
+
+def test_killed_pool_worker_reports_unfinished_ids_then_resume_completes(reference, tmp_path):
+    """Local pool, worker killed, no retry: rows kept, unfinished ids listed; a rerun resumes."""
+    _, text, ref_rows = reference
+    before = {p.pid for p in multiprocessing.active_children()}
+    killed = []
+
+    def kill_one(rows):
+        if not killed:
+            worker = next(p for p in multiprocessing.active_children() if p.pid not in before)
+            os.kill(worker.pid, signal.SIGKILL)
+            killed.append(worker.pid)
+
+    camp1 = _campaign(batch_size=1)
+    first = run_campaign(camp1, tmp_path, workers=2, retries=0, on_chunk=kill_one, plots=False)
+    assert killed and not first.complete and first.unfinished
+    saved = read_table(tmp_path / "runs.csv", camp1.columns())
+    assert saved == [r for r in ref_rows if r["sample"] not in first.unfinished]
+    second = run_campaign(camp1, tmp_path)
+    assert second.complete and second.new_runs == len(first.unfinished) * 3
+    assert (tmp_path / "runs.csv").read_text() == text
+
+
+def test_extending_a_campaign_with_more_samples_gives_the_larger_table(reference, tmp_path):
+    """3 samples, then the same campaign with 6 into the same DIR: the 6-sample table."""
+    _, text, _ = reference
+    assert run_campaign(_campaign(runs=3), tmp_path, plots=False).complete
+    assert run_campaign(_campaign(), tmp_path, plots=False).new_runs == 9
+    assert (tmp_path / "runs.csv").read_text() == text
+
+
+def test_a_folder_of_another_campaign_is_refused(reference, tmp_path):
+    """Resuming into DIR with a different campaign (here: another seed) raises CampaignError."""
+    run_campaign(_campaign(runs=1), tmp_path, plots=False)
+    with pytest.raises(CampaignError, match="another campaign"):
+        run_campaign(_campaign(runs=1, seed=99), tmp_path)
+
+
+def test_cli_campaign_writes_the_table_and_resumes(tmp_path, capsys):
+    """`ftc-pin campaign --paper --runs 2`: 6 rows, plots, summary; a rerun adds no run."""
+    parser = argparse.ArgumentParser()
+    sub = parser.add_subparsers(dest="command", required=True)
+    campaign_module.register(sub)
+    argv = ["campaign", "--paper", "--runs", "2", "--duration", "0.5", "--seed", "3",
+            "--out", str(tmp_path), "--quiet", "--controllers", "bc", "ftbceso", "bceso"]
+    args = parser.parse_args(argv)
+    assert args.func(args) in (0,)
+    with (tmp_path / "runs.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 6 and [r["controller"] for r in rows[:3]] == ["bc", "ftbceso", "bceso"]
+    for name in ("summary.json", "campaign.json", "ise_by_controller.png",
+                 "violation_rate_vs_magnitude.png"):
+        assert (tmp_path / name).is_file()
+    args = parser.parse_args(argv)
+    assert args.func(args) == 0
+    assert "0 runs in" in capsys.readouterr().out
