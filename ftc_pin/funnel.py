@@ -21,9 +21,14 @@ the derivation (24)–(30) and are checked against finite differences in the tes
 
 **Funnel exit rule.** z is undefined outside the funnel. The controller then
 evaluates the transform at the error clipped to the funnel's interior, a
-fraction ``exit_margin`` of the width away from the violated bound; the
-simulator records every exit (time, joint). Numbers stay finite and the
-controller pushes back at full strength; nothing is turned into NaN.
+fraction ``exit_margin`` (default 5 %) of the width away from the violated
+bound; the simulator records every exit (time, joint). Numbers stay finite,
+nothing is turned into NaN, and the push-back is bounded (|z| ≤ ½ ln(19) ≈ 1.47,
+H ≤ 5.3 / μ): with a 0.1 % margin H reached 250 / μ, the commanded u
+4e4 N·m, and the ESO, which is fed the commanded u (19), diverged in most
+sampled fault campaigns that left the funnel; 5 % turned most of those
+divergences into recorded exits (16-sample paper campaign, 5 s: 14 → 4 of 48
+runs diverged). Runs that stay inside are unaffected.
 """
 
 from __future__ import annotations
@@ -55,7 +60,7 @@ class Funnel:
     decay: float = 2.0
     sigma_lower: np.ndarray | float = 1.0
     sigma_upper: np.ndarray | float = 1.0
-    exit_margin: float = 1e-3
+    exit_margin: float = 0.05
 
     def __post_init__(self):
         mu0 = positive_scalar("mu0", self.mu0)

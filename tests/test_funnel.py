@@ -100,7 +100,9 @@ def test_bad_funnel_parameters(kwargs, match):
 
 
 def test_exit_rule_gives_finite_transform():
-    """Outside the funnel the transform is evaluated at the clipped error: finite, large |z|."""
+    """Outside, z is evaluated a margin m of the width inside: |z| = ½ ln((1 − m)/m), finite."""
     z, H, Psi = FUNNEL.transform_terms(np.array([5.0, -5.0]), np.zeros(2), 0.0)
     assert np.all(np.isfinite(z)) and np.all(np.isfinite(H)) and np.all(np.isfinite(Psi))
-    assert z[0] > 3 and z[1] < -3
+    m = FUNNEL.exit_margin
+    expected = 0.5 * np.log((1 - m) / m)
+    np.testing.assert_allclose(z, [expected, -expected], rtol=1e-12)
