@@ -51,18 +51,6 @@ logger = logging.getLogger(__name__)
 CONTROLLER_KINDS = ("bc", "bceso", "ftbceso")
 
 
-def sig(x: np.ndarray, beta: float) -> np.ndarray:
-    """ξ^β = |ξ|^β sign(ξ), elementwise (4)."""
-    return np.abs(x) ** beta * np.sign(x)
-
-
-def smooth_sig(x: np.ndarray, beta: float, eps: float) -> tuple[np.ndarray, np.ndarray]:
-    """sig_ε(x) = x (x² + ε²)^((β−1)/2) and its derivative d sig_ε / dx."""
-    s = x * x + eps * eps
-    p = s ** (0.5 * (beta - 1.0))
-    return x * p, p * (beta * x * x + eps * eps) / s
-
-
 @dataclass(frozen=True)
 class BacksteppingGains:
     """Gains of the backstepping core (31)–(33); per-joint arrays or scalars.
