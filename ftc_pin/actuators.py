@@ -25,6 +25,7 @@ from typing import Sequence, Union
 
 import numpy as np
 
+from ._numba import njit
 from ._validation import broadcast, per_joint
 from .exceptions import InvalidParameter, MissingEffortLimits, UnknownJoint
 
@@ -85,10 +86,13 @@ class _Fault:
             else:
                 object.__setattr__(self, "joints", tuple(self.joints))
 
-    def active(self, t: float) -> bool:
-        """True while the fault acts: onset ≤ t (or < t when not inclusive) and t < end."""
+    def active(self, t):
+        """True while the fault acts: onset ≤ t (or < t when not inclusive) and t < end.
+
+        ``t`` may be an array of times (then a boolean array).
+        """
         started = t >= self.onset - _TIME_TOL if self.inclusive else t > self.onset + _TIME_TOL
-        return started and t < self.end - _TIME_TOL
+        return started & (t < self.end - _TIME_TOL)
 
     def indices(self, joint_names: Sequence[str]) -> np.ndarray:
         """Indices in tau of the joints hit."""
@@ -187,7 +191,8 @@ class Actuators:
     joint_names: Sequence[str]
     _index: list = field(init=False, repr=False)
     _previous: np.ndarray = field(init=False, repr=False)
-    _locked: dict = field(init=False, repr=False)
+    _locked: np.ndarray = field(init=False, repr=False)
+    _lock_active: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
         self.limits = np.asarray(self.limits, dtype=float)
@@ -199,39 +204,52 @@ class Actuators:
 
     def reset(self) -> None:
         """Forget lock-in-place values (start of a run)."""
-        self._previous = np.zeros(self.limits.size)
-        self._locked = {}
+        nv = self.limits.size
+        self._previous = np.zeros(nv)
+        self._locked = np.zeros(nv)
+        self._lock_active = np.zeros(nv, dtype=bool)
 
     def saturate(self, u: np.ndarray) -> np.ndarray:
         """sat(u) (13), shape (nv,) [N·m]."""
         return np.clip(u, -self.limits, self.limits)
 
-    def _schedule(self, t: float):
-        """(α, ũ, active overrides) at time t: (12)'s factors and the other fault kinds."""
-        alpha = np.ones(self.limits.size)
-        bias = np.zeros(self.limits.size)
-        overrides = []
+    def schedule(self, t):
+        """The fault state at time(s) t, per joint: (α, ũ, mode, hard-over torque).
+
+        α and ũ are (12)'s factors; ``mode`` is 0 (none), 1 (lock-in-place),
+        2 (float) or 3 (hard-over), the last active such fault in list order
+        winning; the hard-over torque is ±u_m. Each has shape (nv,) for a
+        scalar t, (len(t), nv) for an array of times.
+        """
+        times = np.atleast_1d(np.asarray(t, dtype=float))
+        shape = (times.size, self.limits.size)
+        alpha, bias = np.ones(shape), np.zeros(shape)
+        mode, hard = np.zeros(shape, dtype=np.int8), np.zeros(shape)
         for f, idx in self._index:
-            if not f.active(t):
+            rows = np.flatnonzero(f.active(times))
+            if rows.size == 0:
                 continue
+            cells = np.ix_(rows, idx)
             if isinstance(f, LossOfEffectiveness):
-                alpha[idx] *= f.effectiveness
+                alpha[cells] *= f.effectiveness
             elif isinstance(f, BiasFault):
-                bias[idx] += f.bias
-            else:
-                overrides.append((f, idx))
-        return alpha, bias, overrides
+                bias[cells] += f.bias
+            elif isinstance(f, LockInPlace):
+                mode[cells] = MODE_LOCK
+            elif isinstance(f, FloatFault):
+                mode[cells] = MODE_FLOAT
+            else:  # HardOver
+                mode[cells] = MODE_HARD_OVER
+                hard[cells] = f.direction * self.limits[idx]
+        out = (alpha, bias, mode, hard)
+        return out if np.ndim(t) else tuple(a[0] for a in out)
 
     def prepare(self, times: np.ndarray) -> None:
-        """Tabulate the fault schedule on a time grid (then use :meth:`applied_torque_at`)."""
-        n = len(times)
-        self._alpha = np.ones((n, self.limits.size))
-        self._bias = np.zeros((n, self.limits.size))
-        self._overrides = [None] * n
-        for k, t in enumerate(times):
-            alpha, bias, overrides = self._schedule(float(t))
-            self._alpha[k], self._bias[k] = alpha, bias
-            self._overrides[k] = overrides or None
+        """Tabulate the fault schedule on a time grid (then use :meth:`applied_torque_at`).
+
+        Sets :attr:`table`: (α, ũ, mode, hard), each shape (len(times), nv).
+        """
+        self.table = self.schedule(np.asarray(times, dtype=float))
         self.reset()
 
     def applied_torque(self, t: float, u: np.ndarray) -> np.ndarray:
@@ -240,30 +258,47 @@ class Actuators:
         Call once per control step, in time order (lock-in-place remembers the
         torque applied at the previous call).
         """
-        alpha, bias, overrides = self._schedule(t)
-        return self._apply(alpha * self.saturate(u) + bias, overrides)
+        alpha, bias, mode, hard = self.schedule(t)
+        return actuate(u, self.limits, alpha, bias, mode, hard, self._previous, self._locked,
+                       self._lock_active)
 
     def applied_torque_at(self, k: int, u: np.ndarray) -> np.ndarray:
         """Same as :meth:`applied_torque` at the k-th time of the grid given to :meth:`prepare`."""
-        return self._apply(self._alpha[k] * np.clip(u, -self.limits, self.limits)
-                           + self._bias[k], self._overrides[k])
+        alpha, bias, mode, hard = self.table
+        return actuate(u, self.limits, alpha[k], bias[k], mode[k], hard[k], self._previous,
+                       self._locked, self._lock_active)
 
-    def _apply(self, tau: np.ndarray, overrides) -> np.ndarray:
-        if overrides:
-            for f, idx in overrides:
-                if isinstance(f, LockInPlace):
-                    key = id(f)
-                    if key not in self._locked:
-                        self._locked[key] = self._previous[idx].copy()
-                    tau[idx] = self._locked[key]
-                elif isinstance(f, FloatFault):
-                    tau[idx] = 0.0
-                else:  # HardOver
-                    tau[idx] = f.direction * self.limits[idx]
-            self._previous = tau.copy()
+
+MODE_LOCK, MODE_FLOAT, MODE_HARD_OVER = 1, 2, 3
+
+
+@njit(cache=True)
+def actuate(u, limits, alpha, bias, mode, hard, previous, locked, lock_active):
+    """τ = α ⊙ sat(u) + ũ (12)–(13), then the per-joint overrides; shape (nv,).
+
+    A joint entering lock-in-place keeps the torque it was applied at the
+    previous call (``previous``, updated here; ``locked`` and ``lock_active``
+    hold the lock's memory). Float gives 0, hard-over ``hard``.
+    """
+    n = u.shape[0]
+    tau = np.empty(n)
+    for i in range(n):
+        t = alpha[i] * min(max(u[i], -limits[i]), limits[i]) + bias[i]
+        if mode[i] == MODE_LOCK:
+            if not lock_active[i]:
+                locked[i] = previous[i]
+                lock_active[i] = True
+            t = locked[i]
         else:
-            self._previous = tau
-        return tau
+            lock_active[i] = False
+            if mode[i] == MODE_FLOAT:
+                t = 0.0
+            elif mode[i] == MODE_HARD_OVER:
+                t = hard[i]
+        tau[i] = t
+    for i in range(n):
+        previous[i] = tau[i]
+    return tau
 
 
 def paper_faults() -> tuple[Fault, ...]:

@@ -21,7 +21,7 @@ run by run:
 * **actuators**: saturation, loss of effectiveness and bias (12)–(13) and the
   lock-in-place / float / hard-over overrides with lock-in-place memory, per
   run, in the fault order of :class:`~ftc_pin.actuators.Actuators`;
-* **plant and ESO**: friction (51) by the simulator's compiled ``_net_torque``;
+* **plant and ESO**: friction (51) by the compiled ``disturbances.net_torque``;
   the end-effector force's Jᵀ F (50) by RNEA on a *force probe* (the plant's
   tree with one unit point mass at the end-effector frame and gravity −e_axis:
   its generalised gravity is J_eeᵀ e_axis); the plant's ABA per distinct plant

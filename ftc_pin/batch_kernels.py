@@ -3,7 +3,7 @@
 Each kernel loops over the runs of a batch (rows of (B, ...) arrays) and skips
 the runs that are no longer alive. They call the package's own compiled
 functions — :func:`~ftc_pin.controllers.backstepping_law`, the observer's
-``_stack`` and the simulator's ``_net_torque`` — so the batch evaluates the
+``_stack`` and the friction kernel ``disturbances.net_torque`` — so the batch evaluates the
 very same arithmetic as :func:`~ftc_pin.simulator.simulate`.
 
 Codes: faults 1 loss of effectiveness, 2 bias, 3 lock-in-place, 4 float,
@@ -23,7 +23,7 @@ import numpy as np
 from ._numba import njit
 from .controllers import backstepping_law
 from .observer import _stack
-from .simulator import _net_torque
+from .disturbances import net_torque
 
 
 
@@ -220,7 +220,7 @@ def stage_kernel(i, ts, h, y, ks, A, alive, euclid, nq, nv, tau, fric, ys, incr,
             ev[b, j] = ys[b, iv + nv + j]
             if euclid:
                 err[b, j] = ys[b, j] - ys[b, nq + j]
-        n_ = _net_torque(tau[b], ys[b, iv:iv + nv], fric[b, 0], fric[b, 1])
+        n_ = net_torque(tau[b], ys[b, iv:iv + nv], fric[b, 0], fric[b, 1], np.empty(nv))
         for j in range(nv):
             net[b, j] = n_[j]
         fact[b] = has_force[b] and (fwin[b, 0] - 1e-9 <= ts < fwin[b, 1] - 1e-9)
@@ -252,10 +252,8 @@ def derivative_kernel(i, alive, nq, nv, ys, pa, en, err, sig, ks):
     for b in range(B):
         if not alive[b]:
             continue
-        d = _stack(ys[b, iv:iv + nv], pa[b], ys[b, iv + nv:iv + 2 * nv], ys[b, iv + 2 * nv:],
-                   err[b], en[b], sig[b, 0], sig[b, 1], sig[b, 2])
-        for j in range(5 * nv):
-            ks[i, b, j] = d[j]
+        _stack(ys[b, iv:iv + nv], pa[b], ys[b, iv + nv:iv + 2 * nv], ys[b, iv + 2 * nv:],
+               err[b], en[b], sig[b, 0], sig[b, 1], sig[b, 2], ks[i, b])
 
 
 @njit(cache=True)

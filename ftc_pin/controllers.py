@@ -258,7 +258,14 @@ def backstepping_law(e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, mu_dot, mu_ddo
         if fractional:
             feedback[i] -= k21[i] * abs(e2[i]) ** beta * np.sign(e2[i])
         accel[i] = alpha1_dot[i] - x3_hat[i] if eso_compensation else alpha1_dot[i]
-    u = feedback + G + C @ alpha1 + M @ accel                        # (33)/(45)/(54)/(55)
+    u = np.empty(n)                                                  # (33)/(45)/(54)/(55)
+    for i in range(n):
+        c_alpha = 0.0
+        m_accel = 0.0
+        for j in range(n):      # plain loops: BLAS calls cost more than nv² flops here
+            c_alpha += C[i, j] * alpha1[j]
+            m_accel += M[i, j] * accel[j]
+        u[i] = feedback[i] + G[i] + c_alpha + m_accel
     return u, z, H, alpha1, alpha1_dot, e2, inside
 
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._numba import njit
 from ._validation import broadcast, per_joint
 from .exceptions import InvalidParameter
 
@@ -85,3 +86,12 @@ class ExternalForce:
     def at(self, t: float) -> np.ndarray:
         """F_ext(t), shape (3,) [N]."""
         return np.array(self.force) if self.active(t) else np.zeros(3)
+
+
+@njit(cache=True)
+def net_torque(tau, v, viscous, coulomb, out):
+    """out = τ − τ_F with τ_F = F_v v + F_c sign(v) (51), shape (nv,) [N·m]."""
+    for i in range(tau.shape[0]):
+        s = 1.0 if v[i] > 0 else (-1.0 if v[i] < 0 else 0.0)
+        out[i] = tau[i] - viscous[i] * v[i] - coulomb[i] * s
+    return out

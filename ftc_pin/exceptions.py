@@ -176,3 +176,7 @@ class RenderError(FtcPinError):
 
 class BrowserNotFound(RenderError):
     """No headless Chromium/Chrome was found."""
+
+
+class NativeKernelUnavailable(FtcPinError):
+    """The compiled loop's Pinocchio kernel cannot be built or cannot represent this model."""

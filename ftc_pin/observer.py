@@ -92,7 +92,7 @@ class ExtendedStateObserver:
         err = x1 - x1_hat if m.is_euclidean else m.difference(x1_hat, x1)
         nominal = m._forward_dynamics(x1_hat, x2_hat, u)      # H(x̂1, x̂2) + B(x̂1) u
         return _stack(v, a, x2_hat, x3_hat, err, nominal, self.sigma1, self.sigma2,
-                      self.sigma3)
+                      self.sigma3, np.empty(5 * v.shape[0]))
 
     def disturbance_estimate(self, mass_matrix: np.ndarray, x3_hat: np.ndarray) -> np.ndarray:
         """Estimated lumped disturbance Δd̂ = −M x̂3 (x3 = −M⁻¹ Δd), shape (nv,) [N·m]."""
@@ -100,10 +100,9 @@ class ExtendedStateObserver:
 
 
 @njit(cache=True)
-def _stack(v, a, x2_hat, x3_hat, err, nominal, s1, s2, s3):
-    """[v, x̂2 + σ1 ẽ, a, nominal + x̂3 + σ2 ẽ, σ3 ẽ] with ẽ = x1 ⊖ x̂1 (19), shape (5 nv,)."""
+def _stack(v, a, x2_hat, x3_hat, err, nominal, s1, s2, s3, out):
+    """out = [v, x̂2 + σ1 ẽ, a, nominal + x̂3 + σ2 ẽ, σ3 ẽ] with ẽ = x1 ⊖ x̂1 (19), shape (5 nv,)."""
     n = v.shape[0]
-    out = np.empty(5 * n)
     for i in range(n):
         out[i] = v[i]
         out[n + i] = x2_hat[i] + s1[i] * err[i]

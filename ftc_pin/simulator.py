@@ -32,9 +32,9 @@ from typing import Callable
 import numpy as np
 
 from .actuators import Actuators
+from .disturbances import net_torque
 from .controllers import BacksteppingController
-from .exceptions import InvalidParameter, SimulationDiverged
-from ._numba import njit
+from .exceptions import InvalidParameter, NativeKernelUnavailable, SimulationDiverged
 from .integrators import rk_step, tableau
 from .reference import ReferenceSample
 from .result import SimResult
@@ -45,7 +45,7 @@ logger = logging.getLogger(__name__)
 
 def simulate(controller: BacksteppingController, scenario: Scenario, plant=None, *,
              progress: Callable[[float], None] | None = None,
-             check_initial_funnel: bool = True) -> SimResult:
+             check_initial_funnel: bool = True, engine: str = "auto") -> SimResult:
     """Run one closed-loop simulation.
 
     Args:
@@ -55,6 +55,11 @@ def simulate(controller: BacksteppingController, scenario: Scenario, plant=None,
             Must have the same joints as the controller's model.
         progress: called with the fraction done (0..1) about 100 times.
         check_initial_funnel: enforce Remark 2 before running.
+        engine: "python" runs the loop below, step by step in Python; "compiled"
+            runs the same step compiled whole (:mod:`ftc_pin.compiled_loop`:
+            numba and Pinocchio's C++, same trajectory to round-off, ~10x
+            faster); "auto" (default) takes "compiled" when the model allows
+            it and the kernel builds, else "python".
 
     Returns:
         The :class:`~ftc_pin.result.SimResult`.
@@ -63,6 +68,7 @@ def simulate(controller: BacksteppingController, scenario: Scenario, plant=None,
         InitialErrorOutsideFunnel: e1(0) outside the funnel (Remark 2).
         SimulationDiverged: a non-finite value appeared (time, joint, last state).
         MissingEffortLimits, InvalidParameter, UnknownJoint: bad scenario for this arm.
+        NativeKernelUnavailable: engine="compiled" and the kernel cannot run this model.
     """
     ctrl_model = controller.model
     plant = ctrl_model if plant is None else plant
@@ -120,7 +126,7 @@ def simulate(controller: BacksteppingController, scenario: Scenario, plant=None,
     def f(ts, ys, u, tau):
         qs, x1s = ys[iq:ix1], ys[ix1:iv]
         vs, x2s, x3s = ys[iv:ix2], ys[ix2:ix3], ys[ix3:]
-        net = _net_torque(tau, vs, fv, fc)                          # τ − τ_F (51)
+        net = net_torque(tau, vs, fv, fc, np.empty(nv))             # τ − τ_F (51)
         if force is not None and force.onset - 1e-9 <= ts < force.end - 1e-9:
             net = net - plant_jac(qs)[:3].T @ force.force           # − Jᵀ F_ext (50)
         a = plant_fd(qs, vs, net)                                   # plant (11)
@@ -154,7 +160,16 @@ def simulate(controller: BacksteppingController, scenario: Scenario, plant=None,
     coriolis = np.empty((n + 1, nv, nv))
     gravity = np.empty((n + 1, nv))
     report_every = max(1, n // 100)
-    for k in range(n + 1):
+    native = _native_models(engine, plant, ctrl_model)
+    if native is not None:
+        from .compiled_loop import run_loop
+
+        run_loop(native, controller, scenario, times, scheme, q_ref_all, ref_all, actuators,
+                 fv, fc, y, states, accelerations, inside, masses, coriolis, gravity, rec,
+                 progress=progress, on_failure=lambda k, status, y_next: _fail(
+                     k, status, y_next, times, names, states, rec["u"], (iq, ix1, iv, ix2, ix3),
+                     scenario.max_velocity))
+    for k in range(n + 1 if native is None else 0):
         t = times[k]
         q, x1h = y[iq:ix1], y[ix1:iv]
         v, x2h, x3h = y[iv:ix2], y[ix2:ix3], y[ix3:]
@@ -182,20 +197,8 @@ def simulate(controller: BacksteppingController, scenario: Scenario, plant=None,
             k1 = f(t, y, u, tau)
         accelerations[k] = k1[2 * nv:3 * nv]
         if k < n:
-            if not math.isfinite(y_next.sum()):
-                parts = (("joint position q", y_next[iq:ix1]), ("ESO estimate x̂1", y_next[ix1:iv]),
-                         ("joint velocity v", y_next[iv:ix2]), ("ESO estimate x̂2", y_next[ix2:ix3]),
-                         ("ESO estimate x̂3", y_next[ix3:]))
-                label, values = next((lab, val) for lab, val in parts
-                                     if not np.all(np.isfinite(val)))
-                _diverged(times[k + 1], names, values if values.size == nv else values[:nv],
-                          label, q, v)
-            v_next = y_next[iv:ix2]
-            if np.abs(v_next).max() > scenario.max_velocity:
-                j = int(np.argmax(np.abs(v_next)))
-                raise SimulationDiverged(float(times[k + 1]), names[j],
-                                         f"speed above max_velocity={scenario.max_velocity} rad/s",
-                                         _state(q, v))
+            _check_next(times[k + 1], y_next, names, q, v, (iq, ix1, iv, ix2, ix3),
+                        scenario.max_velocity)
             y = y_next
         if progress is not None and (k % report_every == 0 or k == n):
             progress(k / n)
@@ -231,6 +234,56 @@ def simulate(controller: BacksteppingController, scenario: Scenario, plant=None,
                                "controller_model": ctrl_model.name})
 
 
+ENGINES = ("auto", "python", "compiled")
+
+
+def _native_models(engine: str, plant, ctrl_model):
+    """(plant, controller) NativeModels for the compiled loop, or None for the Python loop."""
+    if engine not in ENGINES:
+        raise InvalidParameter(f"unknown engine '{engine}'; choose one of {', '.join(ENGINES)}.")
+    if engine == "python":
+        return None
+    try:
+        from .native_kernel import NativeModel
+
+        native_plant = NativeModel(plant)
+        return native_plant, (native_plant if ctrl_model is plant else NativeModel(ctrl_model))
+    except (NativeKernelUnavailable, ImportError) as exc:
+        if engine == "compiled":
+            if isinstance(exc, ImportError):
+                raise NativeKernelUnavailable(f"the compiled loop needs numba: {exc}") from exc
+            raise
+        logger.info("running the Python loop: %s", exc)
+        return None
+
+
+def _check_next(t_next, y_next, names, q, v, layout, max_velocity):
+    """Raise SimulationDiverged if the state after a step is not finite or too fast."""
+    iq, ix1, iv, ix2, ix3 = layout
+    nv = ix2 - iv
+    if not math.isfinite(y_next.sum()):
+        parts = (("joint position q", y_next[iq:ix1]), ("ESO estimate x̂1", y_next[ix1:iv]),
+                 ("joint velocity v", y_next[iv:ix2]), ("ESO estimate x̂2", y_next[ix2:ix3]),
+                 ("ESO estimate x̂3", y_next[ix3:]))
+        label, values = next((lab, val) for lab, val in parts if not np.all(np.isfinite(val)))
+        _diverged(t_next, names, values if values.size == nv else values[:nv], label, q, v)
+    v_next = y_next[iv:ix2]
+    if np.abs(v_next).max() > max_velocity:
+        j = int(np.argmax(np.abs(v_next)))
+        raise SimulationDiverged(float(t_next), names[j],
+                                 f"speed above max_velocity={max_velocity} rad/s", _state(q, v))
+
+
+def _fail(k, status, y_next, times, names, states, u, layout, max_velocity):
+    """Raise the readable loop's error for a compiled-loop failure at step k."""
+    iq, ix1, iv, ix2, _ = layout
+    q, v = states[k, iq:ix1], states[k, iv:ix2]
+    if status == 1:
+        _diverged(times[k], names, u[k], "commanded torque u", q, v)
+    _check_next(times[k + 1], y_next, names, q, v, layout, max_velocity)
+    raise AssertionError(f"compiled loop reported status {status} at step {k}")  # unreachable
+
+
 def _state(q, v) -> dict:
     return {"q": np.array2string(np.asarray(q), precision=4),
             "v": np.array2string(np.asarray(v), precision=4)}
@@ -242,14 +295,3 @@ def _diverged(t, names, values, quantity, q, v):
     j = int(bad[0]) if bad.size else 0
     raise SimulationDiverged(float(t), names[j] if j < len(names) else "?", quantity,
                              _state(q, v))
-
-
-
-@njit(cache=True)
-def _net_torque(tau, v, viscous, coulomb):
-    """τ − (F_v v + F_c sign(v)) (51), shape (nv,)."""
-    out = np.empty(tau.shape[0])
-    for i in range(tau.shape[0]):
-        s = 1.0 if v[i] > 0 else (-1.0 if v[i] < 0 else 0.0)
-        out[i] = tau[i] - viscous[i] * v[i] - coulomb[i] * s
-    return out

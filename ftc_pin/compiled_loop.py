@@ -1,0 +1,221 @@
+"""The simulator's loop compiled whole: numba around Pinocchio's C++ (the fast engine).
+
+:func:`ftc_pin.simulator.simulate` has one readable loop in Python. This
+module runs the *same* step — the same compiled law
+(:func:`~ftc_pin.controllers.backstepping_law`), the same actuator kernel
+(:func:`~ftc_pin.actuators.actuate`), friction (:func:`~ftc_pin.disturbances.net_torque`),
+ESO injection (:func:`~ftc_pin.observer._stack`) and Runge–Kutta arithmetic in
+the same order — inside one numba function, with M, C, G, ABA and Jᵀ F taken
+from Pinocchio's C++ through :mod:`ftc_pin.native_kernel`. Per control step
+that is one ``ftc_terms`` call (CRBA, Coriolis matrix, gravity) and, per
+Runge–Kutta stage, one plant ABA and one ESO ABA (H(x̂) + B(x̂)u is exactly
+ABA at (x̂1, x̂2, u)), with no Python in between and no per-step array of the
+loop's own beyond the law's small outputs.
+
+The tests check that both engines give the same trajectory (to round-off:
+the readable loop's Jᵀ F is a numpy product, this one Eigen's). Select with
+``simulate(..., engine="compiled" | "python" | "auto")``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import types
+
+from ._numba import njit
+from .actuators import actuate
+from .controllers import backstepping_law
+from .observer import _stack
+from .disturbances import net_torque
+
+_P = types.intp   # pointers and the model handle travel as integers (x86-64 / aarch64 ABI)
+_aba = types.ExternalFunction("ftc_aba", types.void(_P, _P, _P, _P, _P))
+_terms = types.ExternalFunction("ftc_terms", types.void(_P, _P, _P, _P, _P, _P))
+_force_torque = types.ExternalFunction("ftc_frame_force_torque", types.void(_P, _P, _P, _P))
+_integrate = types.ExternalFunction("ftc_integrate", types.void(_P, _P, _P, _P))
+_difference = types.ExternalFunction("ftc_difference", types.void(_P, _P, _P, _P))
+
+#: Status codes returned by :func:`run_steps`.
+OK, BAD_TORQUE, BAD_STATE, TOO_FAST = 0, 1, 2, 3
+
+
+@njit(cache=True)
+def _derivative(plant, ctrl, nq, nv, euclidean, ts, ys, u, tau, fv, fc, force, force_window,
+                s1, s2, s3, work, out):
+    """out = f(t, y) of the simulator's flat state: plant (11)/(50)–(51) and ESO (19) (5 nv,).
+
+    ``work``: scratch, shape (5, nv).
+    """
+    iv, ix2, ix3 = 2 * nq, 2 * nq + nv, 2 * nq + 2 * nv
+    qs, x1s = ys[0:nq], ys[nq:iv]
+    vs, x2s, x3s = ys[iv:ix2], ys[ix2:ix3], ys[ix3:]
+    net, a, err, nominal, jt = work[0], work[1], work[2], work[3], work[4]
+    net_torque(tau, vs, fv, fc, net)
+    if force_window[0] <= ts < force_window[1]:
+        _force_torque(plant, qs.ctypes.data, force.ctypes.data, jt.ctypes.data)
+        for i in range(nv):
+            net[i] -= jt[i]
+    _aba(plant, qs.ctypes.data, vs.ctypes.data, net.ctypes.data, a.ctypes.data)
+    if euclidean:
+        for i in range(nv):
+            err[i] = qs[i] - x1s[i]
+    else:
+        _difference(ctrl, x1s.ctypes.data, qs.ctypes.data, err.ctypes.data)
+    _aba(ctrl, x1s.ctypes.data, x2s.ctypes.data, u.ctypes.data, nominal.ctypes.data)
+    _stack(vs, a, x2s, x3s, err, nominal, s1, s2, s3, out)
+
+
+@njit(cache=True)
+def _add(plant, nq, nv, euclidean, y, incr, h, out):
+    """out = y ⊕ h·incr (configurations with Pinocchio's integrate when not Euclidean)."""
+    if euclidean:
+        for j in range(y.shape[0]):
+            out[j] = y[j] + h * incr[j]
+        return
+    step = h * incr
+    _integrate(plant, y[0:nq].ctypes.data, step[0:nv].ctypes.data, out[0:nq].ctypes.data)
+    _integrate(plant, y[nq:2 * nq].ctypes.data, step[nv:2 * nv].ctypes.data,
+               out[nq:2 * nq].ctypes.data)
+    for j in range(2 * nq, y.shape[0]):
+        out[j] = y[j] + step[j - 2 * nq + 2 * nv]
+
+
+@njit(cache=True)
+def _combine(weights, ks, count, incr):
+    """incr = Σ_j w_j k_j over j < count with w_j ≠ 0, summed in rk_step's order.
+
+    Returns False when every weight is zero (incr untouched).
+    """
+    started = False
+    for j in range(count):
+        w = weights[j]
+        if w == 0.0:
+            continue
+        if started:
+            for m in range(incr.shape[0]):
+                incr[m] = incr[m] + w * ks[j, m]
+        else:
+            for m in range(incr.shape[0]):
+                incr[m] = w * ks[j, m]
+            started = True
+    return started
+
+
+@njit(cache=True)
+def run_steps(k_begin, k_end, n, plant, ctrl, nq, nv, euclidean, times, dt, A, b, c,
+              q_ref, v_ref, a_ref, funnel, joint_params, constants, s1, s2, s3, fv, fc,
+              force, force_window, limits, alpha, bias, mode, hard, previous, locked,
+              lock_active, max_velocity, y, y_next, states, accelerations, inside, masses,
+              coriolis, gravity, e_rec, z_rec, u_rec, tau_rec):
+    """Steps k_begin..k_end−1 of :func:`ftc_pin.simulator.simulate`'s loop; ``y`` is updated.
+
+    Returns (status, k): OK, or BAD_TORQUE (u at step k not finite), BAD_STATE
+    (``y_next`` after step k not finite) or TOO_FAST (|v| above max_velocity
+    after step k). Rows 0..k of the records are filled.
+    """
+    iv, ix2, ix3 = 2 * nq, 2 * nq + nv, 2 * nq + 2 * nv
+    S = b.shape[0]
+    ny = y.shape[0]
+    work = np.empty((5, nv))
+    e1 = np.empty(nv)
+    ks = np.empty((S, ny))     # stage derivatives (tangent space, 5 nv)
+    incr = np.empty(ks.shape[1])
+    yi = np.empty(ny)
+    for k in range(k_begin, k_end):
+        t = times[k]
+        q = y[0:nq]
+        v = y[iv:ix2]
+        _terms(ctrl, q.ctypes.data, v.ctypes.data, masses[k].ctypes.data,
+               coriolis[k].ctypes.data, gravity[k].ctypes.data)
+        if euclidean:
+            for i in range(nv):
+                e1[i] = q[i] - q_ref[k, i]
+        else:
+            _difference(ctrl, q_ref[k].ctypes.data, q.ctypes.data, e1.ctypes.data)
+        # μ, μ̇, μ̈ (21), as Funnel.mu_derivatives computes them; funnel = (μ0, μ∞, l)
+        decay = funnel[2]
+        mu_a = (funnel[0] - funnel[1]) * math.exp(-decay * t)
+        u, z, _, _, _, _, ins = backstepping_law(
+            e1, v, v_ref[k], a_ref[k], y[ix3:], masses[k], coriolis[k], gravity[k],
+            mu_a + funnel[1], -decay * mu_a, decay ** 2 * mu_a, joint_params, constants)
+        states[k] = y
+        e_rec[k] = e1
+        z_rec[k] = z
+        u_rec[k] = u
+        inside[k] = ins
+        if not np.isfinite(u.sum()):
+            return BAD_TORQUE, k
+        tau = actuate(u, limits, alpha[k], bias[k], mode[k], hard[k], previous, locked,
+                      lock_active)
+        tau_rec[k] = tau
+        last = k == n
+        for i in range(1 if last else S):
+            if i > 0 and _combine(A[i], ks, i, incr):
+                _add(plant, nq, nv, euclidean, y, incr, dt, yi)
+                stage = yi
+            else:
+                stage = y
+            _derivative(plant, ctrl, nq, nv, euclidean, t + c[i] * dt, stage, u, tau, fv, fc,
+                        force, force_window, s1, s2, s3, work, ks[i])
+        accelerations[k] = ks[0, 2 * nv:3 * nv]
+        if last:
+            break
+        _combine(b, ks, S, incr)
+        _add(plant, nq, nv, euclidean, y, incr, dt, y_next)
+        if not np.isfinite(y_next.sum()):
+            return BAD_STATE, k
+        if np.abs(y_next[iv:ix2]).max() > max_velocity:
+            return TOO_FAST, k
+        y[:] = y_next
+    return OK, k_end - 1
+
+
+def run_loop(native, controller, scenario, times, scheme, q_ref, ref, actuators, fv, fc, y,
+             states, accelerations, inside, masses, coriolis, gravity, rec, *, progress,
+             on_failure):
+    """Fill the simulator's records with :func:`run_steps`, about 100 chunks for ``progress``.
+
+    Args:
+        native: (plant, controller) :class:`~ftc_pin.native_kernel.NativeModel`.
+        the rest: the simulator's prepared inputs and record arrays (filled in place).
+        on_failure: called with (k, status, y_next) when a step fails; it raises.
+    """
+    from .native_kernel import load_library
+
+    load_library()   # makes ftc_* resolvable before numba links run_steps
+    plant, ctrl = native
+    nq, nv = plant.nq, plant.nv
+    n = len(times) - 1
+    S = len(scheme.b)
+    A = np.zeros((S, S))
+    for i, row in enumerate(scheme.a):
+        A[i, :len(row)] = row
+    b, c = np.array(scheme.b, dtype=float), np.array(scheme.c, dtype=float)
+    f = controller.funnel
+    funnel = np.array([f.mu0, f.mu_inf, f.decay], dtype=float)
+    force = scenario.external_force
+    if force is None:
+        force_vec, window = np.zeros(3), np.array([np.inf, -np.inf])
+    else:
+        force_vec = np.asarray(force.force, dtype=float)
+        window = np.array([force.onset - 1e-9, force.end - 1e-9])
+    s1, s2, s3 = controller.observer.sigma1, controller.observer.sigma2, controller.observer.sigma3
+    alpha, bias, mode, hard = actuators.table
+    y_next = np.empty_like(y)
+    chunk = max(1, (n + 1) // 100) if progress is not None else n + 1
+    for k0 in range(0, n + 1, chunk):
+        k1 = min(n + 1, k0 + chunk)
+        status, k = run_steps(
+            k0, k1, n, plant.handle, ctrl.handle, nq, nv, plant.nq == plant.nv, times,
+            scenario.dt, A, b, c, q_ref, ref.velocity, ref.acceleration, funnel,
+            controller._joint_params, controller._constants, s1, s2, s3, fv, fc, force_vec,
+            window, actuators.limits, alpha, bias, mode, hard, actuators._previous,
+            actuators._locked, actuators._lock_active, scenario.max_velocity, y, y_next, states,
+            accelerations, inside, masses, coriolis, gravity, rec["e"], rec["z"], rec["u"],
+            rec["tau"])
+        if status != OK:
+            on_failure(k, status, y_next)
+        if progress is not None:
+            progress((k1 - 1) / n if n else 1.0)
