@@ -9,6 +9,12 @@ on raw Pinocchio calls (``crba``, ``computeCoriolisMatrix``,
 same step and recording q, v, τ. Printed: wall time, real-time factor, µs per
 control step, FTBCESO / baseline ratio, and the recorded result's size.
 
+FTBCESO is timed with the default engine (the compiled loop of
+:mod:`ftc_pin.compiled_loop`, where the model allows it) and, for reference,
+with the readable Python loop (``engine="python"``); both give the same
+trajectory. The closed-form 2-link arm has no Pinocchio model and always runs
+the Python loop.
+
 Run ``python benchmarks/run.py`` or ``ftc-pin bench`` (``--json`` ends with one
 JSON line).
 """
@@ -21,6 +27,8 @@ import time
 
 import numpy as np
 import pinocchio as pin
+
+from .exceptions import NativeKernelUnavailable
 
 ARMS = ("twolink_closed_form", "twolink", "ur5", "panda7")
 
@@ -87,7 +95,12 @@ def baseline_computed_torque(model: pin.Model, q0, v0, reference, duration: floa
 
 
 def bench_arm(name: str, *, repeats: int = 3, duration: float | None = None) -> dict:
-    """Median timings of FTBCESO and the baseline on one arm (same process, same run)."""
+    """Median timings of FTBCESO (both engines) and the baseline on one arm, same process.
+
+    ``ftbceso_s`` is the default engine's ("auto": compiled where the model
+    allows it; the closed-form 2-link arm has no Pinocchio model, so it runs
+    the Python loop); ``python_engine_s`` is the readable Python loop's.
+    """
     import dataclasses
 
     from .simulator import simulate
@@ -97,44 +110,61 @@ def bench_arm(name: str, *, repeats: int = 3, duration: float | None = None) -> 
         scenario = dataclasses.replace(scenario, duration=duration,
                                        metrics_window=(0.0, duration))
     controller = gains.controller("ftbceso", robot)
-    simulate(controller, dataclasses.replace(scenario, duration=0.01))  # JIT warm-up
+    warm = dataclasses.replace(scenario, duration=0.01)
+    engine = "compiled"
+    try:
+        simulate(controller, warm, engine="compiled")        # JIT / kernel warm-up
+    except NativeKernelUnavailable:
+        engine = "python"
+    simulate(controller, warm, engine="python")
     q0, v0 = scenario.initial_state(robot)
-    ft_times, base_times = [], []
+    times = {"ftbceso": [], "python": [], "baseline": []}
     size_mb = 0.0
     for _ in range(repeats):
         start = time.perf_counter()
-        result = simulate(controller, scenario)
-        ft_times.append(time.perf_counter() - start)
+        result = simulate(controller, scenario, engine=engine)
+        times["ftbceso"].append(time.perf_counter() - start)
         size_mb = sum(a.nbytes for a in result.arrays.values()) / 1e6
+        if engine == "compiled":
+            start = time.perf_counter()
+            simulate(controller, scenario, engine="python")
+            times["python"].append(time.perf_counter() - start)
+        else:
+            times["python"].append(times["ftbceso"][-1])
         start = time.perf_counter()
         baseline_computed_torque(baseline_robot.model, q0, v0, scenario.reference,
                                  scenario.duration, scenario.dt)
-        base_times.append(time.perf_counter() - start)
-    ft = statistics.median(ft_times)
-    base = statistics.median(base_times)
-    return {"nv": robot.nv, "duration_s": scenario.duration, "dt": scenario.dt,
+        times["baseline"].append(time.perf_counter() - start)
+    ft = statistics.median(times["ftbceso"])
+    py = statistics.median(times["python"])
+    base = statistics.median(times["baseline"])
+    return {"nv": robot.nv, "duration_s": scenario.duration, "dt": scenario.dt, "engine": engine,
             "ftbceso_s": ft, "baseline_s": base, "ratio": ft / base,
             "realtime_factor": scenario.duration / ft,
+            "python_engine_s": py, "python_engine_ratio": py / base,
             "baseline_realtime_factor": scenario.duration / base,
             "us_per_step": ft / scenario.n_steps * 1e6,
             "baseline_us_per_step": base / scenario.n_steps * 1e6,
             "result_mb": size_mb, "repeats": repeats,
-            "ftbceso_all_s": ft_times, "baseline_all_s": base_times}
+            "ftbceso_all_s": times["ftbceso"], "python_engine_all_s": times["python"],
+            "baseline_all_s": times["baseline"]}
 
 
 def run(arms=ARMS, *, repeats: int = 3, duration: float | None = None, stream=None) -> dict:
     """Benchmark every arm; prints a table to ``stream`` (if given); returns {"arms": {...}}."""
     out = {}
     if stream is not None:
-        stream.write(f"{'arm':22s}{'nv':>3s}{'FTBCESO [s]':>13s}{'x real time':>12s}"
-                     f"{'us/step':>9s}{'baseline [s]':>14s}{'ratio':>7s}{'result MB':>11s}\n")
+        stream.write(f"{'arm':22s}{'nv':>3s}{'engine':>9s}{'FTBCESO [s]':>13s}{'x real time':>12s}"
+                     f"{'us/step':>9s}{'baseline [s]':>14s}{'ratio':>7s}{'python loop [s]':>17s}"
+                     f"{'its ratio':>10s}{'result MB':>11s}\n")
     for name in arms:
         r = bench_arm(name, repeats=repeats, duration=duration)
         out[name] = r
         if stream is not None:
-            stream.write(f"{name:22s}{r['nv']:3d}{r['ftbceso_s']:13.3f}{r['realtime_factor']:12.1f}"
-                         f"{r['us_per_step']:9.1f}{r['baseline_s']:14.3f}{r['ratio']:7.2f}"
-                         f"{r['result_mb']:11.1f}\n")
+            stream.write(f"{name:22s}{r['nv']:3d}{r['engine']:>9s}{r['ftbceso_s']:13.3f}"
+                         f"{r['realtime_factor']:12.1f}{r['us_per_step']:9.1f}"
+                         f"{r['baseline_s']:14.3f}{r['ratio']:7.2f}{r['python_engine_s']:17.3f}"
+                         f"{r['python_engine_ratio']:10.2f}{r['result_mb']:11.1f}\n")
             stream.flush()
     return {"arms": out}
 

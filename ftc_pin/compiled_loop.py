@@ -33,7 +33,7 @@ from .disturbances import net_torque
 _P = types.intp   # pointers and the model handle travel as integers (x86-64 / aarch64 ABI)
 _aba = types.ExternalFunction("ftc_aba", types.void(_P, _P, _P, _P, _P))
 _terms = types.ExternalFunction("ftc_terms", types.void(_P, _P, _P, _P, _P, _P))
-_force_torque = types.ExternalFunction("ftc_frame_force_torque", types.void(_P, _P, _P, _P))
+_linear_jacobian = types.ExternalFunction("ftc_frame_jacobian_linear", types.void(_P, _P, _P))
 _integrate = types.ExternalFunction("ftc_integrate", types.void(_P, _P, _P, _P))
 _difference = types.ExternalFunction("ftc_difference", types.void(_P, _P, _P, _P))
 
@@ -43,20 +43,21 @@ OK, BAD_TORQUE, BAD_STATE, TOO_FAST = 0, 1, 2, 3
 
 @njit(cache=True)
 def _derivative(plant, ctrl, nq, nv, euclidean, ts, ys, u, tau, fv, fc, force, force_window,
-                s1, s2, s3, work, out):
+                s1, s2, s3, work, jac, out):
     """out = f(t, y) of the simulator's flat state: plant (11)/(50)–(51) and ESO (19) (5 nv,).
 
-    ``work``: scratch, shape (5, nv).
+    ``work``: scratch, shape (5, nv); ``jac``: scratch, shape (3, nv).
     """
     iv, ix2, ix3 = 2 * nq, 2 * nq + nv, 2 * nq + 2 * nv
     qs, x1s = ys[0:nq], ys[nq:iv]
     vs, x2s, x3s = ys[iv:ix2], ys[ix2:ix3], ys[ix3:]
-    net, a, err, nominal, jt = work[0], work[1], work[2], work[3], work[4]
+    net, a, err, nominal = work[0], work[1], work[2], work[3]
     net_torque(tau, vs, fv, fc, net)
-    if force_window[0] <= ts < force_window[1]:
-        _force_torque(plant, qs.ctypes.data, force.ctypes.data, jt.ctypes.data)
+    if force_window[0] <= ts < force_window[1]:          # − J_linᵀ F (50), as the Python loop
+        _linear_jacobian(plant, qs.ctypes.data, jac.ctypes.data)
         for i in range(nv):
-            net[i] -= jt[i]
+            net[i] = net[i] - (jac[0, i] * force[0] + jac[1, i] * force[1]
+                               + jac[2, i] * force[2])
     _aba(plant, qs.ctypes.data, vs.ctypes.data, net.ctypes.data, a.ctypes.data)
     if euclidean:
         for i in range(nv):
@@ -118,7 +119,8 @@ def run_steps(k_begin, k_end, n, plant, ctrl, nq, nv, euclidean, times, dt, A, b
     iv, ix2, ix3 = 2 * nq, 2 * nq + nv, 2 * nq + 2 * nv
     S = b.shape[0]
     ny = y.shape[0]
-    work = np.empty((5, nv))
+    work = np.empty((4, nv))
+    jac = np.empty((3, nv))
     e1 = np.empty(nv)
     ks = np.empty((S, ny))     # stage derivatives (tangent space, 5 nv)
     incr = np.empty(ks.shape[1])
@@ -158,7 +160,7 @@ def run_steps(k_begin, k_end, n, plant, ctrl, nq, nv, euclidean, times, dt, A, b
             else:
                 stage = y
             _derivative(plant, ctrl, nq, nv, euclidean, t + c[i] * dt, stage, u, tau, fv, fc,
-                        force, force_window, s1, s2, s3, work, ks[i])
+                        force, force_window, s1, s2, s3, work, jac, ks[i])
         accelerations[k] = ks[0, 2 * nv:3 * nv]
         if last:
             break

@@ -4,7 +4,7 @@ The compiled simulation loop (:mod:`ftc_pin.compiled_loop`) runs entirely in
 numba, so it cannot call Pinocchio's Python bindings. It calls Pinocchio's
 C++ instead, through a small C shim, ``native/pinocchio_kernel.cpp``:
 ``ftc_aba``, ``ftc_terms`` (CRBA + ``computeCoriolisMatrix`` +
-``computeGeneralizedGravity``), ``ftc_frame_force_torque`` (Jᵀ f),
+``computeGeneralizedGravity``), ``ftc_frame_jacobian_linear`` (the end-effector's linear Jacobian),
 ``ftc_integrate`` and ``ftc_difference``. The shim uses the explicit template
 instantiations of ``libpinocchio_default`` — the very library under the
 ``pinocchio`` Python package — so its numbers are Pinocchio's (the tests
@@ -27,6 +27,7 @@ raise :class:`~ftc_pin.exceptions.NativeKernelUnavailable`.
 from __future__ import annotations
 
 import ctypes
+import fcntl
 import functools
 import hashlib
 import logging
@@ -129,6 +130,14 @@ def library_path(*, build: bool = True) -> Path:
         return target
     compiler = _compiler()
     target.parent.mkdir(parents=True, exist_ok=True)
+    with open(target.with_suffix(".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)   # one builder at a time (e.g. campaign workers)
+        if not target.is_file():
+            _compile(compiler, source, target, prefix, eigen)
+    return target
+
+
+def _compile(compiler: str, source: bytes, target: Path, prefix: Path, eigen: Path) -> None:
     logger.info("compiling ftc_pin's Pinocchio kernel once for this machine (about a "
                 "minute) into %s", target)
     with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
@@ -142,13 +151,31 @@ def library_path(*, build: bool = True) -> Path:
             raise NativeKernelUnavailable(
                 f"compiling the Pinocchio kernel failed (exit {proc.returncode}):\n{tail}\n"
                 f"command: {' '.join(cmd)}\nRun with engine='python' meanwhile.")
-        os.replace(out, target)   # atomic: concurrent builders end with one good file
-    return target
+        os.replace(out, target)   # atomic: a reader never sees a half-written library
+
+
+def load_library() -> ctypes.CDLL:
+    """Compile (if needed) and load the shim, making its symbols visible to numba.
+
+    Raises:
+        NativeKernelUnavailable: as :func:`library_path`; a failure is remembered
+            for the rest of the process (no second minute-long attempt).
+    """
+    lib, error = _load_once()
+    if error is not None:
+        raise error
+    return lib
 
 
 @functools.lru_cache(maxsize=None)
-def load_library() -> ctypes.CDLL:
-    """Compile (if needed) and load the shim, making its symbols visible to numba."""
+def _load_once():
+    try:
+        return _load(), None
+    except NativeKernelUnavailable as exc:
+        return None, exc
+
+
+def _load() -> ctypes.CDLL:
     import llvmlite.binding as llvm
 
     path = str(library_path())
@@ -164,7 +191,7 @@ def load_library() -> ctypes.CDLL:
         getattr(lib, name).restype = ctypes.c_int
     lib.ftc_aba.argtypes = [p, d, d, d, d]
     lib.ftc_terms.argtypes = [p, d, d, d, d, d]
-    lib.ftc_frame_force_torque.argtypes = [p, d, d, d]
+    lib.ftc_frame_jacobian_linear.argtypes = [p, d, d]
     lib.ftc_integrate.argtypes = [p, d, d, d]
     lib.ftc_difference.argtypes = [p, d, d, d]
     return lib
@@ -263,11 +290,11 @@ class NativeModel:
         self._lib.ftc_terms(self.handle, _ptr(q), _ptr(v), _ptr(M), _ptr(C), _ptr(G))
         return M, C, G
 
-    def force_torque(self, q, force) -> np.ndarray:
-        """J_lin(q)ᵀ f of a world-frame force f (3,) at the end-effector, shape (nv,)."""
-        out = np.empty(self.nv)
-        q, f = (np.ascontiguousarray(x, dtype=float) for x in (q, force))
-        self._lib.ftc_frame_force_torque(self.handle, _ptr(q), _ptr(f), _ptr(out))
+    def linear_jacobian(self, q) -> np.ndarray:
+        """The end-effector's world-aligned linear Jacobian, shape (3, nv)."""
+        out = np.empty((3, self.nv))
+        q = np.ascontiguousarray(q, dtype=float)
+        self._lib.ftc_frame_jacobian_linear(self.handle, _ptr(q), _ptr(out))
         return out
 
     def integrate(self, q, v) -> np.ndarray:

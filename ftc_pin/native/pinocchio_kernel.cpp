@@ -147,15 +147,15 @@ FTC_API void ftc_terms(void* p, const double* q, const double* v, double* M, dou
   Eigen::Map<Eigen::VectorXd>(G, nv) = h->data.g;
 }
 
-// out = J_lin(q)ᵀ f: the generalized torque of a world-frame force f (3,) at the frame.
-FTC_API void ftc_frame_force_torque(void* p, const double* q, const double* f, double* out) {
+// out = the linear rows of the frame's world-aligned Jacobian (computeFrameJacobian,
+// LOCAL_WORLD_ALIGNED), row-major (3, nv).
+FTC_API void ftc_frame_jacobian_linear(void* p, const double* q, double* out) {
   auto* h = static_cast<Handle*>(p);
   h->qa = ConstMap(q, h->model.nq);
   h->jacobian.setZero();
   pin::computeFrameJacobian<double, 0, pin::JointCollectionDefaultTpl, VectorXs, Matrix6xs>(
     h->model, h->data, h->qa, h->frame, pin::LOCAL_WORLD_ALIGNED, h->jacobian);
-  Eigen::Map<Eigen::VectorXd>(out, h->model.nv) =
-    h->jacobian.topRows<3>().transpose() * Eigen::Vector3d(f[0], f[1], f[2]);
+  RowMap(out, 3, h->model.nv) = h->jacobian.topRows<3>();
 }
 
 // out = q ⊕ v (pinocchio::integrate), shape (nq,).
