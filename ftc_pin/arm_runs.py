@@ -27,7 +27,8 @@ logger = logging.getLogger(__name__)
 
 
 def run_arm(robot, *, controllers=("bc", "bceso", "ftbceso"), scenario: Scenario | None = None,
-            gains: GainSet | None = None, plant=None, progress=None) -> dict:
+            gains: GainSet | None = None, plant=None, progress=None,
+            engine: str = "auto") -> dict:
     """Run the chosen controllers on ``robot`` (the controller's model).
 
     Args:
@@ -37,6 +38,7 @@ def run_arm(robot, *, controllers=("bc", "bceso", "ftbceso"), scenario: Scenario
         gains: default :func:`~ftc_pin.arms.default_gains` (inertia-normalised rule).
         plant: the simulated model (e.g. :func:`~ftc_pin.arms.with_payload`); default robot.
         progress: callable(controller, fraction) or None.
+        engine: the simulator's engine (see :func:`~ftc_pin.simulator.simulate`).
 
     Returns:
         {"scenario": ..., "gains": ..., "results": {kind: SimResult}}.
@@ -46,7 +48,8 @@ def run_arm(robot, *, controllers=("bc", "bceso", "ftbceso"), scenario: Scenario
     results = {}
     for kind in controllers:
         cb = None if progress is None else (lambda x, kind=kind: progress(kind, x))
-        results[kind] = simulate(gains.controller(kind, robot), scenario, plant=plant, progress=cb)
+        results[kind] = simulate(gains.controller(kind, robot), scenario, plant=plant, progress=cb,
+                                 engine=engine)
     return {"scenario": scenario, "gains": gains, "results": results}
 
 
@@ -182,7 +185,7 @@ def cmd_simulate(args) -> int:
     kinds = CONTROLLER_KINDS if args.controller == "all" else (args.controller,)
     start = time.perf_counter()
     run = run_arm(robot, controllers=kinds, scenario=scenario, gains=gains, plant=plant,
-                  progress=None if args.quiet else Progress())
+                  progress=None if args.quiet else Progress(), engine=args.engine)
     summary = write_outputs(run, robot, args.out, plant=plant,
                             extra={"wall_time_s": time.perf_counter() - start,
                                    "payload_kg": args.payload or 0.0})
@@ -214,4 +217,6 @@ def register(sub) -> None:
     p.add_argument("--out", default="out/simulate", help="output folder")
     p.add_argument("--snapshots", action="store_true", help="also render key-moment PNGs")
     p.add_argument("--quiet", action="store_true")
+    p.add_argument("--engine", choices=["auto", "compiled", "python"], default="auto",
+                   help="simulation loop: compiled where possible (default), or Python")
     p.set_defaults(func=cmd_simulate)

@@ -78,6 +78,7 @@ from .batch_kernels import (actuate_kernel, advance_kernel, derivative_kernel,
                             eso_error_kernel, eso_inputs_kernel, force_kernel, law_kernel,
                             stage_kernel)
 from .controllers import BacksteppingController
+from .disturbances import generalized_force
 from .exceptions import FtcPinError, InvalidParameter, SimulationDiverged
 from .integrators import tableau
 from .metrics import RunMetrics, run_metrics
@@ -639,7 +640,7 @@ class _Lockstep:
             net = self.net[b].copy()
             force = s["force"]
             if force is not None and force[1] - 1e-9 <= ts < force[2] - 1e-9:
-                net = net - plant._ee_jacobian(q)[:3].T @ force[0]
+                net = net - generalized_force(plant._ee_jacobian(q), force[0])
             self.pa[b] = plant._forward_dynamics(q, self.pv[b].copy(), net)
             self.en[b] = self.ctrl_model._forward_dynamics(self.eq[b].copy(), self.ev[b].copy(),
                                                            self.u[b].copy())

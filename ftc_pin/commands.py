@@ -1,6 +1,6 @@
 """Registry of the CLI sub-commands that live beside their code (reproduce, simulate, ...)."""
 
-from . import arm_runs, benchmark, campaign, reproduce, snapshot_cmd, tune
+from . import arm_runs, benchmark, campaign, native_kernel, reproduce, snapshot_cmd, tune
 
 REGISTRY: list = [reproduce.register, arm_runs.register, snapshot_cmd.register, benchmark.register,
-                  campaign.register, tune.register]
+                  campaign.register, tune.register, native_kernel.register]

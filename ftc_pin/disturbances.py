@@ -88,6 +88,19 @@ class ExternalForce:
         return np.array(self.force) if self.active(t) else np.zeros(3)
 
 
+def generalized_force(jacobian: np.ndarray, force) -> np.ndarray:
+    """J_linᵀ F of a world-frame end-effector force (50), shape (nv,) [N·m].
+
+    Args:
+        jacobian: the end-effector Jacobian, world-aligned, linear rows first, (≥3, nv).
+        force: F, shape (3,) [N].
+
+    Summed as (J_x F_x + J_y F_y) + J_z F_z; the compiled loop sums in the same
+    order, so both engines give the same torque to the last bit.
+    """
+    return jacobian[0] * force[0] + jacobian[1] * force[1] + jacobian[2] * force[2]
+
+
 @njit(cache=True)
 def net_torque(tau, v, viscous, coulomb, out):
     """out = τ − τ_F with τ_F = F_v v + F_c sign(v) (51), shape (nv,) [N·m]."""

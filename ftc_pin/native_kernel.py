@@ -310,3 +310,17 @@ class NativeModel:
         q0, q1 = (np.ascontiguousarray(x, dtype=float) for x in (q0, q1))
         self._lib.ftc_difference(self.handle, _ptr(q0), _ptr(q1), _ptr(out))
         return out
+
+
+def cmd_build_kernel(args) -> int:
+    """``ftc-pin build-kernel``: compile the shim now (CI images, before a campaign)."""
+    path = library_path()
+    load_library()
+    print(f"Pinocchio kernel ready: {path}")
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("build-kernel",
+                       help="compile the compiled loop's Pinocchio kernel now (else on first use)")
+    p.set_defaults(func=cmd_build_kernel)

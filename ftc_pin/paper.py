@@ -59,7 +59,8 @@ def paper_robot(closed_form: bool = False):
 
 def run_paper(gains: GainSet = PAPER_GAINS, *, scenario: Scenario | None = None, robot=None,
               controllers=CONTROLLER_KINDS,
-              progress: Callable[[str, float], None] | None = None) -> dict[str, SimResult]:
+              progress: Callable[[str, float], None] | None = None,
+              engine: str = "auto") -> dict[str, SimResult]:
     """Run BC, BCESO and FTBCESO on the paper's scenario.
 
     Args:
@@ -68,6 +69,7 @@ def run_paper(gains: GainSet = PAPER_GAINS, *, scenario: Scenario | None = None,
         robot: default: Pinocchio on the paper's URDF.
         controllers: which of "bc", "bceso", "ftbceso".
         progress: called with (controller, fraction done).
+        engine: the simulator's engine (see :func:`~ftc_pin.simulator.simulate`).
 
     Returns:
         {controller: SimResult}.
@@ -78,7 +80,7 @@ def run_paper(gains: GainSet = PAPER_GAINS, *, scenario: Scenario | None = None,
     for kind in controllers:
         controller = gains.controller(kind, robot)
         cb = None if progress is None else (lambda x, kind=kind: progress(kind, x))
-        results[kind] = simulate(controller, scenario, progress=cb)
+        results[kind] = simulate(controller, scenario, progress=cb, engine=engine)
     return results
 
 

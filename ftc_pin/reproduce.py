@@ -25,7 +25,7 @@ NAMES = {"bc": "BC (54)", "bceso": "BCESO (55)", "ftbceso": "FTBCESO (45)"}
 
 
 def reproduce(out_dir, *, gains: GainSet = PAPER_GAINS, progress=None, figures: bool = True,
-              snapshots: bool = True) -> dict:
+              snapshots: bool = True, engine: str = "auto") -> dict:
     """Run the paper's experiment and write every artefact into ``out_dir``.
 
     Args:
@@ -35,6 +35,7 @@ def reproduce(out_dir, *, gains: GainSet = PAPER_GAINS, progress=None, figures: 
         figures: write fig4–fig8.
         snapshots: key-moment PNGs, contact sheet (headless Chromium) and replay.html;
             without a browser the PNGs are skipped and REPORT.md says why.
+        engine: the simulator's engine (see :func:`~ftc_pin.simulator.simulate`).
 
     Returns:
         The content of ``metrics.json`` as a dict.
@@ -44,7 +45,7 @@ def reproduce(out_dir, *, gains: GainSet = PAPER_GAINS, progress=None, figures: 
     scenario = paper_scenario()
     robot = paper_robot()
     start = time.perf_counter()
-    results = run_paper(gains, scenario=scenario, robot=robot, progress=progress)
+    results = run_paper(gains, scenario=scenario, robot=robot, progress=progress, engine=engine)
     elapsed = time.perf_counter() - start
     metrics = table3(results, scenario.metrics_window)
     summary = {
@@ -243,7 +244,7 @@ def cmd_reproduce(args) -> int:
     print(f"Reproducing the paper's Section IV (BC, BCESO, FTBCESO; 30 s at 1 ms, ODE3) into {out}/",
           flush=True)
     summary = reproduce(out, progress=None if args.quiet else Progress(),
-                        snapshots=args.snapshots)
+                        snapshots=args.snapshots, engine=args.engine)
     print(table3_text(summary))
     print(f"wrote metrics.json, {', '.join(k + '.npz' for k in CONTROLLER_KINDS)}, fig4-8.png, "
           f"REPORT.md ({summary['wall_time_s']:.1f} s of simulation)")
@@ -260,4 +261,6 @@ def register(sub) -> None:
     p.add_argument("--no-snapshots", dest="snapshots", action="store_false",
                    help="skip the pose snapshots, contact sheet and replay.html")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--engine", choices=["auto", "compiled", "python"], default="auto",
+                   help="simulation loop: compiled where possible (default), or Python")
     p.set_defaults(func=cmd_reproduce)

@@ -32,7 +32,7 @@ from typing import Callable
 import numpy as np
 
 from .actuators import Actuators
-from .disturbances import net_torque
+from .disturbances import generalized_force, net_torque
 from .controllers import BacksteppingController
 from .exceptions import InvalidParameter, NativeKernelUnavailable, SimulationDiverged
 from .integrators import rk_step, tableau
@@ -123,15 +123,12 @@ def simulate(controller: BacksteppingController, scenario: Scenario, plant=None,
     # its derivative: [q̇, x̂1', v̇, x̂2', x̂3'] (nv each; q̇ = v in the tangent space).
     iq, ix1, iv, ix2, ix3 = 0, nq, 2 * nq, 2 * nq + nv, 2 * nq + 2 * nv
 
-    fx, fy, fz = (0.0, 0.0, 0.0) if force is None else (float(x) for x in force.force)
-
     def f(ts, ys, u, tau):
         qs, x1s = ys[iq:ix1], ys[ix1:iv]
         vs, x2s, x3s = ys[iv:ix2], ys[ix2:ix3], ys[ix3:]
         net = net_torque(tau, vs, fv, fc, np.empty(nv))             # τ − τ_F (51)
         if force is not None and force.onset - 1e-9 <= ts < force.end - 1e-9:
-            jac = plant_jac(qs)                                     # − J_linᵀ F_ext (50)
-            net = net - (jac[0] * fx + jac[1] * fy + jac[2] * fz)
+            net = net - generalized_force(plant_jac(qs), force.force)  # − Jᵀ F_ext (50)
         a = plant_fd(qs, vs, net)                                   # plant (11)
         return observer.stacked_derivative(vs, a, qs, x1s, x2s, x3s, u)  # ESO (19)
 
