@@ -12,8 +12,8 @@ control step, FTBCESO / baseline ratio, and the recorded result's size.
 FTBCESO is timed with the default engine (the compiled loop of
 :mod:`ftc_pin.compiled_loop`, where the model allows it) and, for reference,
 with the readable Python loop (``engine="python"``); both give the same
-trajectory. The closed-form 2-link arm has no Pinocchio model and always runs
-the Python loop.
+trajectory. The closed-form 2-link arm runs Appendix A's compiled formulas in
+the same loop.
 
 Run ``python benchmarks/run.py`` or ``ftc-pin bench`` (``--json`` ends with one
 JSON line).
@@ -97,9 +97,8 @@ def baseline_computed_torque(model: pin.Model, q0, v0, reference, duration: floa
 def bench_arm(name: str, *, repeats: int = 3, duration: float | None = None) -> dict:
     """Median timings of FTBCESO (both engines) and the baseline on one arm, same process.
 
-    ``ftbceso_s`` is the default engine's ("auto": compiled where the model
-    allows it; the closed-form 2-link arm has no Pinocchio model, so it runs
-    the Python loop); ``python_engine_s`` is the readable Python loop's.
+    ``ftbceso_s`` is the compiled engine's (the Python loop's if the kernel
+    cannot be built here); ``python_engine_s`` is the readable Python loop's.
     """
     import dataclasses
 

@@ -5,16 +5,18 @@ module runs the *same* step — the same compiled law
 (:func:`~ftc_pin.controllers.backstepping_law`), the same actuator kernel
 (:func:`~ftc_pin.actuators.actuate`), friction (:func:`~ftc_pin.disturbances.net_torque`),
 ESO injection (:func:`~ftc_pin.observer._stack`) and Runge–Kutta arithmetic in
-the same order — inside one numba function, with M, C, G, ABA and Jᵀ F taken
-from Pinocchio's C++ through :mod:`ftc_pin.native_kernel`. Per control step
+the same order — inside one numba function, with M, C, G, ABA and the
+end-effector Jacobian taken from Pinocchio's C++ through
+:mod:`ftc_pin.native_kernel` (or, for the closed-form arm, from Appendix A's
+compiled formulas in :mod:`ftc_pin.two_link`). Per control step
 that is one ``ftc_terms`` call (CRBA, Coriolis matrix, gravity) and, per
 Runge–Kutta stage, one plant ABA and one ESO ABA (H(x̂) + B(x̂)u is exactly
 ABA at (x̂1, x̂2, u)), with no Python in between and no per-step array of the
 loop's own beyond the law's small outputs.
 
-The tests check that both engines give the same trajectory (to round-off:
-the readable loop's Jᵀ F is a numpy product, this one Eigen's). Select with
-``simulate(..., engine="compiled" | "python" | "auto")``.
+The tests check that both engines give the same trajectory, bit for bit (the
+paper's runs, every fault kind, continuous joints, the divergence reports).
+Select with ``simulate(..., engine="compiled" | "python" | "auto")``.
 """
 
 from __future__ import annotations
@@ -28,6 +30,8 @@ from ._numba import njit
 from .actuators import actuate
 from .controllers import backstepping_law
 from .observer import _stack
+from .two_link import (_appendix_a_coriolis, _appendix_a_forward, _appendix_a_gravity,
+                       _appendix_a_linear_jacobian, _appendix_a_mass)
 from .disturbances import net_torque
 
 _P = types.intp   # pointers and the model handle travel as integers (x86-64 / aarch64 ABI)
@@ -37,12 +41,46 @@ _linear_jacobian = types.ExternalFunction("ftc_frame_jacobian_linear", types.voi
 _integrate = types.ExternalFunction("ftc_integrate", types.void(_P, _P, _P, _P))
 _difference = types.ExternalFunction("ftc_difference", types.void(_P, _P, _P, _P))
 
+
+
+# Each model is (handle, p): a shim handle, or p = Appendix A's [l1, l2, m1, m2, g] for the
+# closed-form arm (then the handle is unused): the same loop runs both.
+
+@njit(cache=True)
+def _forward(handle, p, q, v, tau, out):
+    """out = M⁻¹(τ − C v − G): Pinocchio's ABA, or Appendix A in closed form."""
+    if p.shape[0] > 0:
+        out[:] = _appendix_a_forward(q, v, tau, p)
+    else:
+        _aba(handle, q.ctypes.data, v.ctypes.data, tau.ctypes.data, out.ctypes.data)
+
+
+@njit(cache=True)
+def _model_terms(handle, p, q, v, M, C, G):
+    """M, C, G into the given arrays: Pinocchio (CRBA, Coriolis, gravity) or Appendix A."""
+    if p.shape[0] > 0:
+        M[:] = _appendix_a_mass(q, p)
+        C[:] = _appendix_a_coriolis(q, v, p)
+        G[:] = _appendix_a_gravity(q, p)
+    else:
+        _terms(handle, q.ctypes.data, v.ctypes.data, M.ctypes.data, C.ctypes.data, G.ctypes.data)
+
+
+@njit(cache=True)
+def _jacobian(handle, p, q, out):
+    """The end-effector's world-aligned linear Jacobian into out (3, nv)."""
+    if p.shape[0] > 0:
+        out[:] = _appendix_a_linear_jacobian(q, p)
+    else:
+        _linear_jacobian(handle, q.ctypes.data, out.ctypes.data)
+
+
 #: Status codes returned by :func:`run_steps`.
 OK, BAD_TORQUE, BAD_STATE, TOO_FAST = 0, 1, 2, 3
 
 
 @njit(cache=True)
-def _derivative(plant, ctrl, nq, nv, euclidean, ts, ys, u, tau, fv, fc, force, force_window,
+def _derivative(plant, plant_p, ctrl, ctrl_p, nq, nv, euclidean, ts, ys, u, tau, fv, fc, force, force_window,
                 s1, s2, s3, work, jac, out):
     """out = f(t, y) of the simulator's flat state: plant (11)/(50)–(51) and ESO (19) (5 nv,).
 
@@ -54,17 +92,17 @@ def _derivative(plant, ctrl, nq, nv, euclidean, ts, ys, u, tau, fv, fc, force, f
     net, a, err, nominal = work[0], work[1], work[2], work[3]
     net_torque(tau, vs, fv, fc, net)
     if force_window[0] <= ts < force_window[1]:          # − J_linᵀ F (50), as the Python loop
-        _linear_jacobian(plant, qs.ctypes.data, jac.ctypes.data)
+        _jacobian(plant, plant_p, qs, jac)
         for i in range(nv):
             net[i] = net[i] - (jac[0, i] * force[0] + jac[1, i] * force[1]
                                + jac[2, i] * force[2])
-    _aba(plant, qs.ctypes.data, vs.ctypes.data, net.ctypes.data, a.ctypes.data)
+    _forward(plant, plant_p, qs, vs, net, a)
     if euclidean:
         for i in range(nv):
             err[i] = qs[i] - x1s[i]
     else:
         _difference(ctrl, x1s.ctypes.data, qs.ctypes.data, err.ctypes.data)
-    _aba(ctrl, x1s.ctypes.data, x2s.ctypes.data, u.ctypes.data, nominal.ctypes.data)
+    _forward(ctrl, ctrl_p, x1s, x2s, u, nominal)
     _stack(vs, a, x2s, x3s, err, nominal, s1, s2, s3, out)
 
 
@@ -105,7 +143,7 @@ def _combine(weights, ks, count, incr):
 
 
 @njit(cache=True)
-def run_steps(k_begin, k_end, n, plant, ctrl, nq, nv, euclidean, times, dt, A, b, c,
+def run_steps(k_begin, k_end, n, plant, plant_p, ctrl, ctrl_p, nq, nv, euclidean, times, dt, A, b, c,
               q_ref, v_ref, a_ref, funnel, joint_params, constants, s1, s2, s3, fv, fc,
               force, force_window, limits, alpha, bias, mode, hard, previous, locked,
               lock_active, max_velocity, y, y_next, states, accelerations, inside, masses,
@@ -129,8 +167,7 @@ def run_steps(k_begin, k_end, n, plant, ctrl, nq, nv, euclidean, times, dt, A, b
         t = times[k]
         q = y[0:nq]
         v = y[iv:ix2]
-        _terms(ctrl, q.ctypes.data, v.ctypes.data, masses[k].ctypes.data,
-               coriolis[k].ctypes.data, gravity[k].ctypes.data)
+        _model_terms(ctrl, ctrl_p, q, v, masses[k], coriolis[k], gravity[k])
         if euclidean:
             for i in range(nv):
                 e1[i] = q[i] - q_ref[k, i]
@@ -159,7 +196,7 @@ def run_steps(k_begin, k_end, n, plant, ctrl, nq, nv, euclidean, times, dt, A, b
                 stage = yi
             else:
                 stage = y
-            _derivative(plant, ctrl, nq, nv, euclidean, t + c[i] * dt, stage, u, tau, fv, fc,
+            _derivative(plant, plant_p, ctrl, ctrl_p, nq, nv, euclidean, t + c[i] * dt, stage, u, tau, fv, fc,
                         force, force_window, s1, s2, s3, work, jac, ks[i])
         accelerations[k] = ks[0, 2 * nv:3 * nv]
         if last:
@@ -180,7 +217,8 @@ def run_loop(native, controller, scenario, times, scheme, q_ref, ref, actuators,
     """Fill the simulator's records with :func:`run_steps`, about 100 chunks for ``progress``.
 
     Args:
-        native: (plant, controller) :class:`~ftc_pin.native_kernel.NativeModel`.
+        native: (plant, controller): :class:`~ftc_pin.native_kernel.NativeModel` or
+            :class:`ClosedForm`.
         the rest: the simulator's prepared inputs and record arrays (filled in place).
         on_failure: called with (k, status, y_next) when a step fails; it raises.
     """
@@ -210,7 +248,7 @@ def run_loop(native, controller, scenario, times, scheme, q_ref, ref, actuators,
     for k0 in range(0, n + 1, chunk):
         k1 = min(n + 1, k0 + chunk)
         status, k = run_steps(
-            k0, k1, n, plant.handle, ctrl.handle, nq, nv, plant.nq == plant.nv, times,
+            k0, k1, n, plant.handle, plant.params, ctrl.handle, ctrl.params, nq, nv, plant.nq == plant.nv, times,
             scenario.dt, A, b, c, q_ref, ref.velocity, ref.acceleration, funnel,
             controller._joint_params, controller._constants, s1, s2, s3, fv, fc, force_vec,
             window, actuators.limits, alpha, bias, mode, hard, actuators._previous,
@@ -221,3 +259,17 @@ def run_loop(native, controller, scenario, times, scheme, q_ref, ref, actuators,
             on_failure(k, status, y_next)
         if progress is not None:
             progress((k1 - 1) / n if n else 1.0)
+
+
+class ClosedForm:
+    """The closed-form 2-link arm (Appendix A) as a model of :func:`run_steps`.
+
+    Args:
+        model: a :class:`~ftc_pin.two_link.TwoLinkPointMass`.
+    """
+
+    handle = 0
+    nq = nv = 2
+
+    def __init__(self, model):
+        self.params = np.array(model._p, dtype=float)

@@ -267,6 +267,7 @@ class NativeModel:
             raise NativeKernelUnavailable(
                 f"the shim could not build {robot.name}: {lib.ftc_last_error().decode()}")
         self.handle = int(handle)
+        self.params = np.empty(0)    # the compiled loop's marker of a shim model
         self.nq, self.nv = lib.ftc_model_nq(handle), lib.ftc_model_nv(handle)
         if (self.nq, self.nv) != (model.nq, model.nv):
             lib.ftc_model_free(handle)

@@ -57,9 +57,9 @@ def simulate(controller: BacksteppingController, scenario: Scenario, plant=None,
         check_initial_funnel: enforce Remark 2 before running.
         engine: "python" runs the loop below, step by step in Python; "compiled"
             runs the same step compiled whole (:mod:`ftc_pin.compiled_loop`:
-            numba and Pinocchio's C++, same trajectory to round-off, ~10x
+            numba and Pinocchio's C++, the same trajectory bit for bit, 4-15x
             faster); "auto" (default) takes "compiled" when the model allows
-            it and the kernel builds, else "python".
+            it and the kernel builds, else "python" (logged).
 
     Returns:
         The :class:`~ftc_pin.result.SimResult`.
@@ -244,10 +244,17 @@ def _native_models(engine: str, plant, ctrl_model):
     if engine == "python":
         return None
     try:
-        from .native_kernel import NativeModel
+        from .compiled_loop import ClosedForm
+        from .native_kernel import NativeModel, load_library
+        from .two_link import TwoLinkPointMass
 
-        native_plant = NativeModel(plant)
-        return native_plant, (native_plant if ctrl_model is plant else NativeModel(ctrl_model))
+        load_library()   # the loop links against the shim whatever the model
+
+        def build(model):
+            return ClosedForm(model) if isinstance(model, TwoLinkPointMass) else NativeModel(model)
+
+        native_plant = build(plant)
+        return native_plant, (native_plant if ctrl_model is plant else build(ctrl_model))
     except (NativeKernelUnavailable, ImportError) as exc:
         if engine == "compiled":
             if isinstance(exc, ImportError):

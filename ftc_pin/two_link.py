@@ -27,10 +27,12 @@ plane (§3.7). The arm moves in the world x-z plane: the paper's planar
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from ._numba import njit
 from .exceptions import FrameNotFound, InvalidParameter, UnknownJoint
 from .robot_model import DynamicsTerms, check_vector
 
@@ -82,6 +84,7 @@ class TwoLinkPointMass:
     def __init__(self, l1: float = 0.5, l2: float = 0.4, m1: float = 1.5, m2: float = 1.0,
                  g: float = 9.81, effort_limit: float = 100.0, name: str = "two_link_closed_form"):
         self.params = TwoLinkParameters(l1, l2, m1, m2, g, effort_limit)
+        self._p = np.array([l1, l2, m1, m2, g], dtype=float)   # for the compiled formulas
         self.name = name
         self.home = np.zeros(2)
         self.home.flags.writeable = False
@@ -137,11 +140,7 @@ class TwoLinkPointMass:
         return self._mass_matrix(q)
 
     def _mass_matrix(self, q):
-        p = self.params
-        c2 = np.cos(q[1])
-        m12 = p.m2 * (p.l1 * p.l2 * c2 + p.l2 ** 2)
-        m11 = p.m1 * p.l1 ** 2 + p.m2 * (p.l1 ** 2 + 2 * p.l1 * p.l2 * c2 + p.l2 ** 2)
-        return np.array([[m11, m12], [m12, p.m2 * p.l2 ** 2]])
+        return _appendix_a_mass(q, self._p)
 
     def coriolis_matrix(self, q, v) -> np.ndarray:
         """C(q, v) of Appendix A (2 x 2, DESIGN.md §3.6)."""
@@ -150,9 +149,7 @@ class TwoLinkPointMass:
         return self._coriolis_matrix(q, v)
 
     def _coriolis_matrix(self, q, v):
-        p = self.params
-        h = p.m2 * p.l1 * p.l2 * np.sin(q[1])
-        return np.array([[-h * v[1], -h * (v[0] + v[1])], [h * v[0], 0.0]])
+        return _appendix_a_coriolis(q, v, self._p)
 
     def gravity(self, q) -> np.ndarray:
         """G(q) of Appendix A, shape (2,) [N·m]."""
@@ -160,11 +157,7 @@ class TwoLinkPointMass:
         return self._gravity(q)
 
     def _gravity(self, q):
-        p = self.params
-        c1 = np.cos(q[0])
-        c12 = np.cos(q[0] + q[1])
-        return np.array([(p.m1 + p.m2) * p.l1 * p.g * c1 + p.m2 * p.g * p.l2 * c12,
-                         p.m2 * p.g * p.l2 * c12])
+        return _appendix_a_gravity(q, self._p)
 
     def nonlinear_effects(self, q, v) -> np.ndarray:
         """C(q, v) v + G(q)."""
@@ -190,8 +183,7 @@ class TwoLinkPointMass:
         return self._forward_dynamics(q, v, tau)
 
     def _forward_dynamics(self, q, v, tau):
-        rhs = tau - self._coriolis_matrix(q, v) @ v - self._gravity(q)
-        return np.linalg.solve(self._mass_matrix(q), rhs)
+        return _appendix_a_forward(q, v, tau, self._p)
 
     def dynamics_terms(self, q, v) -> DynamicsTerms:
         q = check_vector("q", q, 2)
@@ -206,11 +198,7 @@ class TwoLinkPointMass:
     def planar_jacobian(self, q) -> np.ndarray:
         """Appendix A's J(q): d(x, y)/dq of the end-effector, shape (2, 2)."""
         q = check_vector("q", q, 2)
-        p = self.params
-        s1, c1 = np.sin(q[0]), np.cos(q[0])
-        s12, c12 = np.sin(q[0] + q[1]), np.cos(q[0] + q[1])
-        return np.array([[-p.l1 * s1 - p.l2 * s12, -p.l2 * s12],
-                         [p.l1 * c1 + p.l2 * c12, p.l2 * c12]])
+        return _appendix_a_linear_jacobian(q, self._p)[[0, 2]]
 
     def ee_position(self, q) -> np.ndarray:
         """End-effector in world coordinates (x, 0, z) [m] (paper's (x, y) = world (x, z))."""
@@ -226,10 +214,8 @@ class TwoLinkPointMass:
         return self._ee_jacobian(q)
 
     def _ee_jacobian(self, q):
-        J2 = self.planar_jacobian(q)
         J = np.zeros((6, 2))
-        J[0] = J2[0]
-        J[2] = J2[1]
+        J[:3] = _appendix_a_linear_jacobian(q, self._p)
         J[4] = -1.0  # rotation about −y
         return J
 
@@ -241,3 +227,69 @@ class TwoLinkPointMass:
     def __repr__(self) -> str:
         p = self.params
         return (f"TwoLinkPointMass(l1={p.l1}, l2={p.l2}, m1={p.m1}, m2={p.m2}, g={p.g})")
+
+
+# Appendix A's formulas, compiled (they run at every step of a closed-form simulation).
+# p = [l1, l2, m1, m2, g].
+
+@njit(cache=True)
+def _appendix_a_mass(q, p):
+    """M(q), shape (2, 2) [kg·m²]."""
+    l1, l2, m1, m2 = p[0], p[1], p[2], p[3]
+    c2 = math.cos(q[1])
+    m12 = m2 * (l1 * l2 * c2 + l2 ** 2)
+    m11 = m1 * l1 ** 2 + m2 * (l1 ** 2 + 2 * l1 * l2 * c2 + l2 ** 2)
+    out = np.empty((2, 2))
+    out[0, 0], out[0, 1], out[1, 0], out[1, 1] = m11, m12, m12, m2 * l2 ** 2
+    return out
+
+
+@njit(cache=True)
+def _appendix_a_coriolis(q, v, p):
+    """C(q, v), shape (2, 2) [N·m·s/rad]."""
+    h = p[3] * p[0] * p[1] * math.sin(q[1])
+    out = np.empty((2, 2))
+    out[0, 0], out[0, 1], out[1, 0], out[1, 1] = -h * v[1], -h * (v[0] + v[1]), h * v[0], 0.0
+    return out
+
+
+@njit(cache=True)
+def _appendix_a_gravity(q, p):
+    """G(q), shape (2,) [N·m]."""
+    l1, l2, m1, m2, g = p[0], p[1], p[2], p[3], p[4]
+    c1 = math.cos(q[0])
+    c12 = math.cos(q[0] + q[1])
+    out = np.empty(2)
+    out[0] = (m1 + m2) * l1 * g * c1 + m2 * g * l2 * c12
+    out[1] = m2 * g * l2 * c12
+    return out
+
+
+@njit(cache=True)
+def _appendix_a_forward(q, v, tau, p):
+    """M⁻¹(τ − C v − G) by the 2×2 inverse (M is symmetric positive definite), shape (2,)."""
+    M = _appendix_a_mass(q, p)
+    C = _appendix_a_coriolis(q, v, p)
+    G = _appendix_a_gravity(q, p)
+    r0 = tau[0] - (C[0, 0] * v[0] + C[0, 1] * v[1]) - G[0]
+    r1 = tau[1] - (C[1, 0] * v[0] + C[1, 1] * v[1]) - G[1]
+    det = M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]
+    out = np.empty(2)
+    out[0] = (M[1, 1] * r0 - M[0, 1] * r1) / det
+    out[1] = (M[0, 0] * r1 - M[1, 0] * r0) / det
+    return out
+
+
+@njit(cache=True)
+def _appendix_a_linear_jacobian(q, p):
+    """World-frame linear Jacobian of the end-effector, rows (x, y, z), shape (3, 2) [m].
+
+    The paper's planar J(q) of Appendix A is rows x and z (the arm moves in x–z).
+    """
+    l1, l2 = p[0], p[1]
+    s1, c1 = math.sin(q[0]), math.cos(q[0])
+    s12, c12 = math.sin(q[0] + q[1]), math.cos(q[0] + q[1])
+    out = np.zeros((3, 2))
+    out[0, 0], out[0, 1] = -l1 * s1 - l2 * s12, -l2 * s12
+    out[2, 0], out[2, 1] = l1 * c1 + l2 * c12, l2 * c12
+    return out

@@ -148,16 +148,25 @@ def test_non_finite_torque_is_reported_by_the_compiled_engine(two_link):
     assert messages[0] == messages[1]
 
 
-def test_engine_selection(two_link, two_link_closed_form):
-    """Unknown engine: error. Closed form: compiled refused, auto falls back to Python."""
-    scenario = paper_scenario(duration=0.05)
+def test_unknown_engine(two_link):
     with pytest.raises(InvalidParameter, match="engine"):
-        simulate(PAPER_GAINS.controller("bc", two_link), scenario, engine="cuda")
-    closed = PAPER_GAINS.controller("ftbceso", two_link_closed_form)
+        simulate(PAPER_GAINS.controller("bc", two_link), paper_scenario(duration=0.05),
+                 engine="cuda")
+
+
+def test_closed_form_arm_runs_compiled_too(two_link, two_link_closed_form):
+    """Appendix A in closed form: both engines agree exactly, and the Pinocchio arm's run
+    agrees with it to the models' round-off (a check of the shim against the paper)."""
+    scenario = paper_scenario(duration=12.0)
+    closed = PAPER_GAINS.controller("bceso", two_link_closed_form)
+    fast = simulate(closed, scenario, engine="compiled")
+    slow = simulate(closed, scenario, engine="python")
+    for key in TRAJECTORY_KEYS:
+        assert np.array_equal(fast.arrays[key], slow.arrays[key]), key
+    urdf = simulate(PAPER_GAINS.controller("bceso", two_link), scenario, engine="compiled")
+    np.testing.assert_allclose(urdf.arrays["q"], fast.arrays["q"], atol=1e-9)
     with pytest.raises(NativeKernelUnavailable, match="Pinocchio model"):
-        simulate(closed, scenario, engine="compiled")
-    auto = simulate(closed, scenario)
-    assert np.array_equal(auto.arrays["q"], simulate(closed, scenario, engine="python").arrays["q"])
+        NativeModel(two_link_closed_form)
 
 
 def test_unsupported_joint_falls_back(two_link):
