@@ -260,7 +260,7 @@ def _native_models(engine: str, plant, ctrl_model):
             if isinstance(exc, ImportError):
                 raise NativeKernelUnavailable(f"the compiled loop needs numba: {exc}") from exc
             raise
-        logger.info("running the Python loop: %s", exc)
+        logger.warning("running the Python loop (about 10x slower): %s", exc)
         return None
 
 
