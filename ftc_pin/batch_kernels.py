@@ -220,7 +220,8 @@ def stage_kernel(i, ts, h, y, ks, A, alive, euclid, nq, nv, tau, fric, ys, incr,
             ev[b, j] = ys[b, iv + nv + j]
             if euclid:
                 err[b, j] = ys[b, j] - ys[b, nq + j]
-        n_ = net_torque(tau[b], ys[b, iv:iv + nv], fric[b, 0], fric[b, 1], np.empty(nv))
+        n_ = np.empty(nv)
+        net_torque(tau[b], ys[b, iv:iv + nv], fric[b, 0], fric[b, 1], n_)
         for j in range(nv):
             net[b, j] = n_[j]
         fact[b] = has_force[b] and (fwin[b, 0] - 1e-9 <= ts < fwin[b, 1] - 1e-9)

@@ -48,8 +48,9 @@ def _arm(name):
     if name == "ur5":
         robot = RobotModel.from_example("ur5", load_visuals=False)
     elif name == "panda7":
-        robot = RobotModel.from_example("panda", load_visuals=False,
-                                        locked_joints=("panda_finger_joint1", "panda_finger_joint2"))
+        robot = RobotModel.from_example(
+            "panda", load_visuals=False,
+            locked_joints=("panda_finger_joint1", "panda_finger_joint2"))
     else:
         raise ValueError(name)
     scenario = default_scenario(robot)

@@ -80,8 +80,8 @@ OK, BAD_TORQUE, BAD_STATE, TOO_FAST = 0, 1, 2, 3
 
 
 @njit(cache=True)
-def _derivative(plant, plant_p, ctrl, ctrl_p, nq, nv, euclidean, ts, ys, u, tau, fv, fc, force, force_window,
-                s1, s2, s3, work, jac, out):
+def _derivative(plant, plant_p, ctrl, ctrl_p, nq, nv, euclidean, ts, ys, u, tau, fv, fc, force,
+                force_window, s1, s2, s3, work, jac, out):
     """out = f(t, y) of the simulator's flat state: plant (11)/(50)–(51) and ESO (19) (5 nv,).
 
     ``work``: scratch, shape (5, nv); ``jac``: scratch, shape (3, nv).
@@ -143,8 +143,8 @@ def _combine(weights, ks, count, incr):
 
 
 @njit(cache=True)
-def run_steps(k_begin, k_end, n, plant, plant_p, ctrl, ctrl_p, nq, nv, euclidean, times, dt, A, b, c,
-              q_ref, v_ref, a_ref, funnel, joint_params, constants, s1, s2, s3, fv, fc,
+def run_steps(k_begin, k_end, n, plant, plant_p, ctrl, ctrl_p, nq, nv, euclidean, times, dt, A, b,
+              c, q_ref, v_ref, a_ref, funnel, joint_params, constants, s1, s2, s3, fv, fc,
               force, force_window, limits, alpha, bias, mode, hard, previous, locked,
               lock_active, max_velocity, y, y_next, states, accelerations, inside, masses,
               coriolis, gravity, e_rec, z_rec, u_rec, tau_rec):
@@ -196,8 +196,8 @@ def run_steps(k_begin, k_end, n, plant, plant_p, ctrl, ctrl_p, nq, nv, euclidean
                 stage = yi
             else:
                 stage = y
-            _derivative(plant, plant_p, ctrl, ctrl_p, nq, nv, euclidean, t + c[i] * dt, stage, u, tau, fv, fc,
-                        force, force_window, s1, s2, s3, work, jac, ks[i])
+            _derivative(plant, plant_p, ctrl, ctrl_p, nq, nv, euclidean, t + c[i] * dt, stage, u,
+                        tau, fv, fc, force, force_window, s1, s2, s3, work, jac, ks[i])
         accelerations[k] = ks[0, 2 * nv:3 * nv]
         if last:
             break
@@ -248,8 +248,9 @@ def run_loop(native, controller, scenario, times, scheme, q_ref, ref, actuators,
     for k0 in range(0, n + 1, chunk):
         k1 = min(n + 1, k0 + chunk)
         status, k = run_steps(
-            k0, k1, n, plant.handle, plant.params, ctrl.handle, ctrl.params, nq, nv, plant.nq == plant.nv, times,
-            scenario.dt, A, b, c, q_ref, ref.velocity, ref.acceleration, funnel,
+            k0, k1, n, plant.handle, plant.params, ctrl.handle, ctrl.params, nq, nv,
+            plant.nq == plant.nv, times, scenario.dt, A, b, c, q_ref, ref.velocity,
+            ref.acceleration, funnel,
             controller._joint_params, controller._constants, s1, s2, s3, fv, fc, force_vec,
             window, actuators.limits, alpha, bias, mode, hard, actuators._previous,
             actuators._locked, actuators._lock_active, scenario.max_velocity, y, y_next, states,

@@ -107,4 +107,3 @@ def net_torque(tau, v, viscous, coulomb, out):
     for i in range(tau.shape[0]):
         s = 1.0 if v[i] > 0 else (-1.0 if v[i] < 0 else 0.0)
         out[i] = tau[i] - viscous[i] * v[i] - coulomb[i] * s
-    return out

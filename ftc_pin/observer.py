@@ -91,8 +91,9 @@ class ExtendedStateObserver:
         m = self.model
         err = x1 - x1_hat if m.is_euclidean else m.difference(x1_hat, x1)
         nominal = m._forward_dynamics(x1_hat, x2_hat, u)      # H(x̂1, x̂2) + B(x̂1) u
-        return _stack(v, a, x2_hat, x3_hat, err, nominal, self.sigma1, self.sigma2,
-                      self.sigma3, np.empty(5 * v.shape[0]))
+        out = np.empty(5 * v.shape[0])
+        _stack(v, a, x2_hat, x3_hat, err, nominal, self.sigma1, self.sigma2, self.sigma3, out)
+        return out
 
     def disturbance_estimate(self, mass_matrix: np.ndarray, x3_hat: np.ndarray) -> np.ndarray:
         """Estimated lumped disturbance Δd̂ = −M x̂3 (x3 = −M⁻¹ Δd), shape (nv,) [N·m]."""
@@ -109,4 +110,3 @@ def _stack(v, a, x2_hat, x3_hat, err, nominal, s1, s2, s3, out):
         out[2 * n + i] = a[i]
         out[3 * n + i] = nominal[i] + x3_hat[i] + s2[i] * err[i]
         out[4 * n + i] = s3[i] * err[i]
-    return out

@@ -126,7 +126,8 @@ def simulate(controller: BacksteppingController, scenario: Scenario, plant=None,
     def f(ts, ys, u, tau):
         qs, x1s = ys[iq:ix1], ys[ix1:iv]
         vs, x2s, x3s = ys[iv:ix2], ys[ix2:ix3], ys[ix3:]
-        net = net_torque(tau, vs, fv, fc, np.empty(nv))             # τ − τ_F (51)
+        net = np.empty(nv)
+        net_torque(tau, vs, fv, fc, net)                            # τ − τ_F (51)
         if force is not None and force.onset - 1e-9 <= ts < force.end - 1e-9:
             net = net - generalized_force(plant_jac(qs), force.force)  # − Jᵀ F_ext (50)
         a = plant_fd(qs, vs, net)                                   # plant (11)

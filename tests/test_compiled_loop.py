@@ -1,4 +1,4 @@
-"""The compiled engine: Pinocchio's C++ through the shim, and the same trajectory as the Python loop.
+"""The compiled engine: Pinocchio's C++ through the shim; the same trajectory as the Python loop.
 
 Expectations come from the readable implementation: Pinocchio's Python calls
 for the dynamics, ``simulate(..., engine="python")`` for the trajectories.
@@ -16,7 +16,7 @@ import ftc_pin
 from ftc_pin import native_kernel
 from ftc_pin.actuators import BiasFault, FloatFault, HardOver, LockInPlace, LossOfEffectiveness
 from ftc_pin.arms import default_gains, default_scenario
-from ftc_pin.disturbances import ExternalForce, Friction
+from ftc_pin.disturbances import ExternalForce
 from ftc_pin.exceptions import InvalidParameter, NativeKernelUnavailable, SimulationDiverged
 from ftc_pin.native_kernel import NativeModel
 from ftc_pin.paper import PAPER_GAINS, paper_robot
@@ -68,7 +68,8 @@ def test_native_two_link_is_bit_identical(two_link):
         M, C, G = native.dynamics_terms(q, v)
         assert np.array_equal(M, terms.mass_matrix) and np.array_equal(C, terms.coriolis_matrix)
         assert np.array_equal(G, terms.gravity)
-        assert np.array_equal(native.forward_dynamics(q, v, tau), two_link._forward_dynamics(q, v, tau))
+        assert np.array_equal(native.forward_dynamics(q, v, tau),
+                              two_link._forward_dynamics(q, v, tau))
 
 
 @pytest.mark.parametrize("kind", ["bc", "bceso", "ftbceso"])
