@@ -1,6 +1,8 @@
 """The fixed-step simulator: plant + actuators + disturbances + ESO, controller held per step.
 
-One loop, the only place that integrates. At each step k (t_k = k·dt):
+One loop, the only place that integrates (its compiled twin,
+:mod:`ftc_pin.compiled_loop`, runs the very same step and is tested to give
+the same trajectory bit for bit). At each step k (t_k = k·dt):
 
 1. the controller evaluates its law once at (t_k, q_k, v_k, x̂3_k) — its own
    nominal model gives M, C, G — and the commanded u_k is held over the step;
@@ -170,39 +172,40 @@ def simulate(controller: BacksteppingController, scenario: Scenario, plant=None,
                  progress=progress, on_failure=lambda k, status, y_next: _fail(
                      k, status, y_next, times, names, states, rec["u"], (iq, ix1, iv, ix2, ix3),
                      scenario.max_velocity))
-    for k in range(n + 1 if native is None else 0):
-        t = times[k]
-        q, x1h = y[iq:ix1], y[ix1:iv]
-        v, x2h, x3h = y[iv:ix2], y[ix2:ix3], y[ix3:]
-        ref = ReferenceSample(ref_all.offset[k], ref_all.velocity[k], ref_all.acceleration[k])
-        terms = ctrl_model._dynamics_terms(q, v)
-        out = controller.control(t, q, v, q_ref_all[k], ref, x3h, terms)
-        u = out.u
-        if not math.isfinite(u.sum()):
-            _diverged(t, names, u, "commanded torque u", q, v)
-        tau = actuators.applied_torque_at(k, u)
+    else:   # the readable loop
+        for k in range(n + 1):
+            t = times[k]
+            q, x1h = y[iq:ix1], y[ix1:iv]
+            v, x2h, x3h = y[iv:ix2], y[ix2:ix3], y[ix3:]
+            ref = ReferenceSample(ref_all.offset[k], ref_all.velocity[k], ref_all.acceleration[k])
+            terms = ctrl_model._dynamics_terms(q, v)
+            out = controller.control(t, q, v, q_ref_all[k], ref, x3h, terms)
+            u = out.u
+            if not math.isfinite(u.sum()):
+                _diverged(t, names, u, "commanded torque u", q, v)
+            tau = actuators.applied_torque_at(k, u)
 
-        states[k] = y
-        rec["e"][k] = out.e1
-        rec["z"][k] = out.z
-        rec["u"][k] = u
-        rec["tau"][k] = tau
-        inside[k] = out.inside
-        masses[k] = terms.mass_matrix
-        coriolis[k] = terms.coriolis_matrix
-        gravity[k] = terms.gravity
+            states[k] = y
+            rec["e"][k] = out.e1
+            rec["z"][k] = out.z
+            rec["u"][k] = u
+            rec["tau"][k] = tau
+            inside[k] = out.inside
+            masses[k] = terms.mass_matrix
+            coriolis[k] = terms.coriolis_matrix
+            gravity[k] = terms.gravity
 
-        if k < n:
-            y_next, k1 = rk_step(lambda ts, ys: f(ts, ys, u, tau), t, y, dt, scheme, add)
-        else:
-            k1 = f(t, y, u, tau)
-        accelerations[k] = k1[2 * nv:3 * nv]
-        if k < n:
-            _check_next(times[k + 1], y_next, names, q, v, (iq, ix1, iv, ix2, ix3),
-                        scenario.max_velocity)
-            y = y_next
-        if progress is not None and (k % report_every == 0 or k == n):
-            progress(k / n)
+            if k < n:
+                y_next, k1 = rk_step(lambda ts, ys: f(ts, ys, u, tau), t, y, dt, scheme, add)
+            else:
+                k1 = f(t, y, u, tau)
+            accelerations[k] = k1[2 * nv:3 * nv]
+            if k < n:
+                _check_next(times[k + 1], y_next, names, q, v, (iq, ix1, iv, ix2, ix3),
+                            scenario.max_velocity)
+                y = y_next
+            if progress is not None and (k % report_every == 0 or k == n):
+                progress(k / n)
     rec["q"] = states[:, iq:ix1]
     rec["v"] = states[:, iv:ix2]
     x1_hat = states[:, ix1:iv]
