@@ -16,8 +16,10 @@ from ftc_pin.reference import SinusoidReference
 def test_bench_arm_reports_every_figure():
     """bench_arm returns positive times, the ratio and real-time factor consistent with them."""
     r = bench_arm("twolink", repeats=1, duration=0.2)
-    for key in ("ftbceso_s", "baseline_s", "ratio", "realtime_factor", "us_per_step", "result_mb"):
+    for key in ("ftbceso_s", "baseline_s", "ratio", "realtime_factor", "us_per_step", "result_mb",
+                "python_engine_s"):
         assert r[key] > 0, key
+    assert r["engine"] == "compiled"   # the kernel builds here (CI installs g++)
     assert r["ratio"] == r["ftbceso_s"] / r["baseline_s"]
     assert r["realtime_factor"] == 0.2 / r["ftbceso_s"]
 
