@@ -138,8 +138,9 @@ def library_path(*, build: bool = True) -> Path:
 
 
 def _compile(compiler: str, source: bytes, target: Path, prefix: Path, eigen: Path) -> None:
-    logger.info("compiling ftc_pin's Pinocchio kernel once for this machine (about a "
-                "minute) into %s", target)
+    # A warning so that the one long wait is explained (the CLI shows warnings only).
+    logger.warning("compiling ftc_pin's Pinocchio kernel, once for this machine (about a "
+                   "minute), into %s", target)
     with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
         src = Path(tmp) / "pinocchio_kernel.cpp"
         src.write_bytes(source)
