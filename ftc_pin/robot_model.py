@@ -388,9 +388,13 @@ class RobotModel:
                                  self._v(a, "a")))
 
     def forward_dynamics(self, q, v, tau) -> np.ndarray:
-        """ABA: a = M⁻¹ (tau − C v − G), shape (nv,) [rad/s²]."""
-        return np.array(pin.aba(self.model, self.data, self._q(q), self._v(v),
-                                self._v(tau, "tau")))
+        """ABA: a = M⁻¹ (tau − C v − G), shape (nv,) [rad/s²].
+
+        Pinocchio's ABA in its WORLD convention (``pin.aba`` defaults to LOCAL;
+        the two agree to round-off, and WORLD runs the simulations about 30 %
+        faster on 6–7 joint arms here: ``benchmarks/run.py``).
+        """
+        return self._forward_dynamics(self._q(q), self._v(v), self._v(tau, "tau"))
 
     def dynamics_terms(self, q, v) -> DynamicsTerms:
         """M, C and G at one state in one call (what the controller needs)."""
@@ -406,7 +410,7 @@ class RobotModel:
         return DynamicsTerms(M, C, G)
 
     def _forward_dynamics(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        return pin.aba(self.model, self.data, q, v, tau).copy()
+        return pin.aba(self.model, self.data, q, v, tau, pin.Convention.WORLD).copy()
 
     def _inverse_dynamics(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         return pin.rnea(self.model, self.data, q, v, a).copy()

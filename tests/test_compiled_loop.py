@@ -48,8 +48,8 @@ def test_native_dynamics_are_pinocchio(arm, arm_models):
         terms = robot._dynamics_terms(q, v)
         for ours, theirs in ((M, terms.mass_matrix), (C, terms.coriolis_matrix),
                              (G, terms.gravity),
-                             (native.forward_dynamics(q, v, tau), pin.aba(robot.model, robot.data,
-                                                                          q, v, tau))):
+                             (native.forward_dynamics(q, v, tau),
+                              pin.aba(robot.model, robot.data, q, v, tau, pin.Convention.WORLD))):
             np.testing.assert_allclose(ours, theirs, rtol=1e-13, atol=1e-13 * np.abs(theirs).max())
         assert np.array_equal(native.linear_jacobian(q), robot.ee_jacobian(q)[:3])
         dq = 0.1 * rng.normal(size=robot.nv)

@@ -5,8 +5,8 @@
 // (types, axes, placements, inertias, armature, gravity, one frame) and its
 // Data. Calls use the explicit instantiations of libpinocchio_default (the
 // library the Python bindings use), so results equal pinocchio's Python calls.
-// ABA and CRBA use Convention::LOCAL, the Python bindings' default. Matrices
-// are written row-major (numpy's C order).
+// ABA uses Convention::WORLD and CRBA Convention::LOCAL, exactly as RobotModel
+// calls them from Python. Matrices are written row-major (numpy's C order).
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/aba.hpp>
 #include <pinocchio/algorithm/crba.hpp>
@@ -124,7 +124,7 @@ FTC_API void ftc_aba(void* p, const double* q, const double* v, const double* ta
   const RefV rq = ConstMap(q, h->model.nq), rv = ConstMap(v, h->model.nv),
              rt = ConstMap(tau, h->model.nv);
   pin::aba<double, 0, pin::JointCollectionDefaultTpl, RefV, RefV, RefV>(
-    h->model, h->data, rq, rv, rt, pin::Convention::LOCAL);
+    h->model, h->data, rq, rv, rt, pin::Convention::WORLD);
   Eigen::Map<Eigen::VectorXd>(out, h->model.nv) = h->data.ddq;
 }
 
