@@ -212,7 +212,9 @@ def report_markdown(summary: dict, figure_paths, snapshot_note=None) -> str:
                   f"V2 ≤ {th['residual_V']:.3g} (38) reached within T_r ≤ {th['settling_time_s']:.3g} s "
                   f"from V2(0) = {th['V0']:.3g} (39, with θ0 = {th['theta0']}). (39) is evaluated as "
                   "Lemma 1 (3) with b = (1+β)/2; the printed (39) has typos (see metrics.py).", ""]
-    lines += [f"Simulation wall time: {summary['wall_time_s']:.1f} s for the three 30 s runs."]
+    lines += [f"Simulation wall time: {summary['wall_time_s']:.1f} s for the three 30 s runs "
+              "(on a machine's first run this includes the one-time compilation of the "
+              "compiled loop and its Pinocchio kernel)."]
     return "\n".join(lines) + "\n"
 
 
