@@ -78,7 +78,7 @@ from .batch_kernels import (actuate_kernel, advance_kernel, derivative_kernel,
                             eso_error_kernel, eso_inputs_kernel, force_kernel, law_kernel,
                             stage_kernel)
 from .controllers import BacksteppingController
-from .disturbances import generalized_force
+from .disturbances import generalized_force, lumped_disturbance
 from .exceptions import FtcPinError, InvalidParameter, SimulationDiverged
 from .integrators import tableau
 from .metrics import RunMetrics, run_metrics
@@ -609,9 +609,9 @@ class _Lockstep:
             q, v = self.y[b, :nq], self.y[b, 2 * nq:2 * nq + nv]
             terms = self.terms[b] if self.exact else m._dynamics_terms(q, v)
             a_k = self.ks[0, b, 2 * nv:3 * nv]
-            dist = self.u[b] - (terms.mass_matrix @ a_k + terms.coriolis_matrix @ v
-                                + terms.gravity)
-            est = -(terms.mass_matrix @ self.y[b, 2 * nq + 2 * nv:])
+            dist, est = np.empty(nv), np.empty(nv)
+            lumped_disturbance(self.u[b], terms.mass_matrix, a_k, terms.coriolis_matrix, v,
+                               terms.gravity, self.y[b, 2 * nq + 2 * nv:], dist, est)
             if self.record:
                 self.rec["disturbance"][k, b] = dist
                 self.rec["disturbance_estimate"][k, b] = est

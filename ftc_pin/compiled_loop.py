@@ -32,7 +32,7 @@ from .controllers import backstepping_law
 from .observer import _stack
 from .two_link import (_appendix_a_coriolis, _appendix_a_forward, _appendix_a_gravity,
                        _appendix_a_linear_jacobian, _appendix_a_mass)
-from .disturbances import net_torque
+from .disturbances import lumped_disturbance, net_torque
 
 _P = types.intp   # pointers and the model handle travel as integers (x86-64 / aarch64 ABI)
 _aba = types.ExternalFunction("ftc_aba", types.void(_P, _P, _P, _P, _P))
@@ -146,8 +146,8 @@ def _combine(weights, ks, count, incr):
 def run_steps(k_begin, k_end, n, plant, plant_p, ctrl, ctrl_p, nq, nv, euclidean, times, dt, A, b,
               c, q_ref, v_ref, a_ref, funnel, joint_params, constants, s1, s2, s3, fv, fc,
               force, force_window, limits, alpha, bias, mode, hard, previous, locked,
-              lock_active, max_velocity, y, y_next, states, accelerations, inside, masses,
-              coriolis, gravity, e_rec, z_rec, u_rec, tau_rec):
+              lock_active, max_velocity, y, y_next, states, inside, e_rec, z_rec,
+              u_rec, tau_rec, dist_rec, estimate_rec):
     """Steps k_begin..k_end−1 of :func:`ftc_pin.simulator.simulate`'s loop; ``y`` is updated.
 
     Returns (status, k): OK, or BAD_TORQUE (u at step k not finite), BAD_STATE
@@ -159,6 +159,7 @@ def run_steps(k_begin, k_end, n, plant, plant_p, ctrl, ctrl_p, nq, nv, euclidean
     ny = y.shape[0]
     work = np.empty((4, nv))
     jac = np.empty((3, nv))
+    M, C, G = np.empty((nv, nv)), np.empty((nv, nv)), np.empty(nv)   # the nominal terms
     e1 = np.empty(nv)
     ks = np.empty((S, ny))     # stage derivatives (tangent space, 5 nv)
     incr = np.empty(ks.shape[1])
@@ -167,7 +168,7 @@ def run_steps(k_begin, k_end, n, plant, plant_p, ctrl, ctrl_p, nq, nv, euclidean
         t = times[k]
         q = y[0:nq]
         v = y[iv:ix2]
-        _model_terms(ctrl, ctrl_p, q, v, masses[k], coriolis[k], gravity[k])
+        _model_terms(ctrl, ctrl_p, q, v, M, C, G)
         if euclidean:
             for i in range(nv):
                 e1[i] = q[i] - q_ref[k, i]
@@ -177,7 +178,7 @@ def run_steps(k_begin, k_end, n, plant, plant_p, ctrl, ctrl_p, nq, nv, euclidean
         decay = funnel[2]
         mu_a = (funnel[0] - funnel[1]) * math.exp(-decay * t)
         u, z, _, _, _, _, ins = backstepping_law(
-            e1, v, v_ref[k], a_ref[k], y[ix3:], masses[k], coriolis[k], gravity[k],
+            e1, v, v_ref[k], a_ref[k], y[ix3:], M, C, G,
             mu_a + funnel[1], -decay * mu_a, decay ** 2 * mu_a, joint_params, constants)
         states[k] = y
         e_rec[k] = e1
@@ -198,7 +199,8 @@ def run_steps(k_begin, k_end, n, plant, plant_p, ctrl, ctrl_p, nq, nv, euclidean
                 stage = y
             _derivative(plant, plant_p, ctrl, ctrl_p, nq, nv, euclidean, t + c[i] * dt, stage, u,
                         tau, fv, fc, force, force_window, s1, s2, s3, work, jac, ks[i])
-        accelerations[k] = ks[0, 2 * nv:3 * nv]
+        lumped_disturbance(u, M, ks[0, 2 * nv:3 * nv], C, v, G, y[ix3:], dist_rec[k],
+                           estimate_rec[k])                 # q̈_k = the first stage's v̇
         if last:
             break
         _combine(b, ks, S, incr)
@@ -212,7 +214,7 @@ def run_steps(k_begin, k_end, n, plant, plant_p, ctrl, ctrl_p, nq, nv, euclidean
 
 
 def run_loop(native, controller, scenario, times, scheme, q_ref, ref, actuators, fv, fc, y,
-             states, accelerations, inside, masses, coriolis, gravity, rec, *, progress,
+             states, inside, rec, *, progress,
              on_failure):
     """Fill the simulator's records with :func:`run_steps`, about 100 chunks for ``progress``.
 
@@ -254,8 +256,8 @@ def run_loop(native, controller, scenario, times, scheme, q_ref, ref, actuators,
             controller._joint_params, controller._constants, s1, s2, s3, fv, fc, force_vec,
             window, actuators.limits, alpha, bias, mode, hard, actuators._previous,
             actuators._locked, actuators._lock_active, scenario.max_velocity, y, y_next, states,
-            accelerations, inside, masses, coriolis, gravity, rec["e"], rec["z"], rec["u"],
-            rec["tau"])
+            inside, rec["e"], rec["z"], rec["u"], rec["tau"], rec["disturbance"],
+            rec["disturbance_estimate"])
         if status != OK:
             on_failure(k, status, y_next)
         if progress is not None:

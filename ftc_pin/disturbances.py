@@ -107,3 +107,29 @@ def net_torque(tau, v, viscous, coulomb, out):
     for i in range(tau.shape[0]):
         s = 1.0 if v[i] > 0 else (-1.0 if v[i] < 0 else 0.0)
         out[i] = tau[i] - viscous[i] * v[i] - coulomb[i] * s
+
+
+@njit(cache=True)
+def lumped_disturbance(u, M, a, C, v, G, x3_hat, dist, estimate):
+    """Δd = u − (M a + C v + G) of (16) and its ESO estimate −M x̂3, into dist, estimate.
+
+    Args:
+        u: commanded torque; a: the plant's actual acceleration; v: velocity;
+            x3_hat: the ESO's x̂3 (all (nv,)); M, C (nv, nv), G (nv,): the nominal
+            model's terms at (q, v).
+        dist, estimate: outputs, shape (nv,) [N·m].
+
+    One kernel for the simulator's two engines and the batch, so their records agree
+    to the last bit.
+    """
+    n = u.shape[0]
+    for i in range(n):
+        m_a = 0.0
+        c_v = 0.0
+        m_x3 = 0.0
+        for j in range(n):
+            m_a += M[i, j] * a[j]
+            c_v += C[i, j] * v[j]
+            m_x3 += M[i, j] * x3_hat[j]
+        dist[i] = u[i] - (m_a + c_v + G[i])
+        estimate[i] = -m_x3

@@ -34,7 +34,7 @@ from typing import Callable
 import numpy as np
 
 from .actuators import Actuators
-from .disturbances import generalized_force, net_torque
+from .disturbances import generalized_force, lumped_disturbance, net_torque
 from .controllers import BacksteppingController
 from .exceptions import InvalidParameter, NativeKernelUnavailable, SimulationDiverged
 from .integrators import rk_step, tableau
@@ -157,18 +157,17 @@ def simulate(controller: BacksteppingController, scenario: Scenario, plant=None,
     y = np.concatenate([q, x1h, v, x2h, x3h])
     # Per-step rows, split into the result's arrays after the loop.
     states = np.empty((n + 1, y.size))
-    accelerations = np.empty((n + 1, nv))
     inside = np.empty((n + 1, nv), dtype=bool)
-    masses = np.empty((n + 1, nv, nv))
-    coriolis = np.empty((n + 1, nv, nv))
-    gravity = np.empty((n + 1, nv))
+    # Δd of (16) with the nominal model's M, C, G at (q_k, v_k) and the true q̈_k.
+    rec["disturbance"] = np.empty((n + 1, nv))
+    rec["disturbance_estimate"] = np.empty((n + 1, nv))
     report_every = max(1, n // 100)
     native = _native_models(engine, plant, ctrl_model)
     if native is not None:
         from .compiled_loop import run_loop
 
         run_loop(native, controller, scenario, times, scheme, q_ref_all, ref_all, actuators,
-                 fv, fc, y, states, accelerations, inside, masses, coriolis, gravity, rec,
+                 fv, fc, y, states, inside, rec,
                  progress=progress, on_failure=lambda k, status, y_next: _fail(
                      k, status, y_next, times, names, states, rec["u"], (iq, ix1, iv, ix2, ix3),
                      scenario.max_velocity))
@@ -191,15 +190,14 @@ def simulate(controller: BacksteppingController, scenario: Scenario, plant=None,
             rec["u"][k] = u
             rec["tau"][k] = tau
             inside[k] = out.inside
-            masses[k] = terms.mass_matrix
-            coriolis[k] = terms.coriolis_matrix
-            gravity[k] = terms.gravity
 
             if k < n:
                 y_next, k1 = rk_step(lambda ts, ys: f(ts, ys, u, tau), t, y, dt, scheme, add)
             else:
                 k1 = f(t, y, u, tau)
-            accelerations[k] = k1[2 * nv:3 * nv]
+            lumped_disturbance(u, terms.mass_matrix, k1[2 * nv:3 * nv], terms.coriolis_matrix, v,
+                               terms.gravity, x3h, rec["disturbance"][k],
+                               rec["disturbance_estimate"][k])           # q̈_k = k1's v̇
             if k < n:
                 _check_next(times[k + 1], y_next, names, q, v, (iq, ix1, iv, ix2, ix3),
                             scenario.max_velocity)
@@ -213,10 +211,6 @@ def simulate(controller: BacksteppingController, scenario: Scenario, plant=None,
     rec["x_hat"][:, 1] = states[:, ix2:ix3]
     rec["x_hat"][:, 2] = states[:, ix3:]
     rec["outside"] = ~inside
-    # Δd of (16) with the nominal model's M, C, G at (q_k, v_k) and the true q̈_k.
-    rec["disturbance"] = rec["u"] - (np.einsum("kij,kj->ki", masses, accelerations)
-                                     + np.einsum("kij,kj->ki", coriolis, rec["v"]) + gravity)
-    rec["disturbance_estimate"] = -np.einsum("kij,kj->ki", masses, rec["x_hat"][:, 2])
     rec["q"], rec["v"] = np.ascontiguousarray(rec["q"]), np.ascontiguousarray(rec["v"])
     rec["q_ref"][:] = q_ref_all
     if euclidean:

@@ -70,9 +70,8 @@ def test_exact_batch_reproduces_simulate_bit_for_bit(samples, alone):
         for key in STATE_KEYS:
             assert np.array_equal(ref.arrays[key], out.result.arrays[key]), (run.controller.name,
                                                                              key)
-        for key in ("disturbance", "disturbance_estimate"):   # BLAS rounding of the records only
-            np.testing.assert_allclose(out.result.arrays[key], ref.arrays[key], rtol=0,
-                                       atol=1e-9 * max(1.0, np.abs(ref.arrays[key]).max()))
+        for key in ("disturbance", "disturbance_estimate"):   # one kernel: lumped_disturbance
+            assert np.array_equal(out.result.arrays[key], ref.arrays[key]), key
         assert _metric_error(run_metrics(ref, run.scenario.metrics_window), out.metrics) < 1e-12
 
 
