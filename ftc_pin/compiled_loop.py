@@ -42,7 +42,6 @@ _integrate = types.ExternalFunction("ftc_integrate", types.void(_P, _P, _P, _P))
 _difference = types.ExternalFunction("ftc_difference", types.void(_P, _P, _P, _P))
 
 
-
 # Each model is (handle, p): a shim handle, or p = Appendix A's [l1, l2, m1, m2, g] for the
 # closed-form arm (then the handle is unused): the same loop runs both.
 
@@ -214,8 +213,7 @@ def run_steps(k_begin, k_end, n, plant, plant_p, ctrl, ctrl_p, nq, nv, euclidean
 
 
 def run_loop(native, controller, scenario, times, scheme, q_ref, ref, actuators, fv, fc, y,
-             states, inside, rec, *, progress,
-             on_failure):
+             states, inside, rec, *, progress, on_failure):
     """Fill the simulator's records with :func:`run_steps`, about 100 chunks for ``progress``.
 
     Args:
@@ -242,7 +240,7 @@ def run_loop(native, controller, scenario, times, scheme, q_ref, ref, actuators,
         force_vec, window = np.zeros(3), np.array([np.inf, -np.inf])
     else:
         force_vec = np.asarray(force.force, dtype=float)
-        window = np.array([force.onset - 1e-9, force.end - 1e-9])
+        window = np.array(force.window())       # the same test as ExternalForce.active
     s1, s2, s3 = controller.observer.sigma1, controller.observer.sigma2, controller.observer.sigma3
     alpha, bias, mode, hard = actuators.table
     y_next = np.empty_like(y)

@@ -79,9 +79,14 @@ class ExternalForce:
         object.__setattr__(self, "onset", float(self.onset))
         object.__setattr__(self, "end", float(self.end))
 
+    def window(self) -> tuple[float, float]:
+        """(lo, hi): the force acts for lo <= t < hi ([onset, end) on a k·dt grid)."""
+        return self.onset - _TIME_TOL, self.end - _TIME_TOL
+
     def active(self, t: float) -> bool:
         """True on [onset, end)."""
-        return self.onset - _TIME_TOL <= t < self.end - _TIME_TOL
+        lo, hi = self.window()
+        return lo <= t < hi
 
     def at(self, t: float) -> np.ndarray:
         """F_ext(t), shape (3,) [N]."""

@@ -130,7 +130,7 @@ def simulate(controller: BacksteppingController, scenario: Scenario, plant=None,
         vs, x2s, x3s = ys[iv:ix2], ys[ix2:ix3], ys[ix3:]
         net = np.empty(nv)
         net_torque(tau, vs, fv, fc, net)                            # τ − τ_F (51)
-        if force is not None and force.onset - 1e-9 <= ts < force.end - 1e-9:
+        if force is not None and force.active(ts):
             net = net - generalized_force(plant_jac(qs), force.force)  # − Jᵀ F_ext (50)
         a = plant_fd(qs, vs, net)                                   # plant (11)
         return observer.stacked_derivative(vs, a, qs, x1s, x2s, x3s, u)  # ESO (19)
