@@ -50,6 +50,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from ftc_pin._cache import cache_dir
 from ftc_pin.exceptions import NativeKernelUnavailable
 
 logger = logging.getLogger(__name__)
@@ -175,33 +176,6 @@ def _compiler_identity(compiler: str) -> str:
     except (OSError, subprocess.SubprocessError):
         first = ""
     return f"{compiler} {first}"
-
-
-def cache_dir() -> Path:
-    """Where the compiled shim is kept: ``$FTC_PIN_CACHE_DIR`` or ``~/.cache/ftc_pin``.
-
-    When that folder cannot be created or written, a per-user folder under the
-    system's temporary directory is used instead, with a warning.
-    """
-    env = os.environ.get("FTC_PIN_CACHE_DIR")
-    if env:
-        wanted = Path(env)
-    else:
-        base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-        wanted = Path(base) / "ftc_pin"
-    try:
-        wanted.mkdir(parents=True, exist_ok=True)
-        if os.access(wanted, os.W_OK | os.X_OK):
-            probe = tempfile.NamedTemporaryFile(dir=wanted, prefix=".write-test-")
-            probe.close()
-            return wanted
-    except OSError:
-        pass
-    fallback = Path(tempfile.gettempdir()) / f"ftc_pin-cache-{os.getuid()}"
-    logger.warning("kernel cache folder %s is not writable; using %s instead (set "
-                   "FTC_PIN_CACHE_DIR to a writable folder to keep the kernel)", wanted, fallback)
-    fallback.mkdir(parents=True, exist_ok=True)
-    return fallback
 
 
 def _build_command(compiler: str, source: Path, output: Path, prefix: Path, eigen: Path):
