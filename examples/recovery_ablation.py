@@ -6,8 +6,9 @@ Runs PAPER_GAINS (``--gains shipped``) or the paper gains before issue 14 (``--g
 ω = 4 rad/s: the gains under which each mechanism is necessary) on the paper scenario plus
 one transient fault (issue 15's hard-over of joint 1, its 0.3 s float of joint 2, and a 0.93 s
 float of joint 2) with every mechanism on, with each one off, and with the twins off together,
-and prints max |e1| over the last 10 s [rad] ("inf": the run diverged), and writes the table
-as ``ablation.csv`` into ``--out``.
+and prints max |e1| over the last 10 s [rad] ("inf": the run diverged) and, in brackets, the
+time from the fault's end until e1 is back inside the nominal funnel for good [s], and writes
+the table as ``ablation.csv`` into ``--out``.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from ftc_pin.control.funnel import Funnel
 from ftc_pin.control.recovery import Recovery
 from ftc_pin.experiments.paper import PAPER_GAINS
 from ftc_pin.plant.actuators import FloatFault, HardOver
+from ftc_pin.sim.fault_metrics import recovery_time
 from ftc_pin.sim.scenario import paper_scenario
 from ftc_pin.sim.simulator import simulate
 
@@ -42,6 +44,7 @@ VARIANTS = {
     "no ESO reset at exit": Recovery(reset_observer_on_exit=False),
     "no saturation, no ESO reset": Recovery(saturate_command=False, reset_observer_on_exit=False),
     "no exit rule, no funnel reset": Recovery(consistent_exit=False, funnel_reset=False),
+    "no recovery bandwidth": Recovery(recovery_bandwidth=0.0),
     "strict (all off)": Recovery.strict(),
 }
 
@@ -58,7 +61,7 @@ def main(argv=None) -> int:
     rows = []
     arm = ftc_pin.RobotModel.from_urdf(ftc_pin.two_link_urdf())
     gains = PAPER_GAINS if args.gains == "shipped" else LEGACY_GAINS
-    print(f"{'':32s}" + "".join(f"{name:>22s}" for name in FAULTS))
+    print(f"{'':32s}" + "".join(f"{name:>24s}" for name in FAULTS))
     for vname, recovery in VARIANTS.items():
         cells = []
         for fault in FAULTS.values():
@@ -67,7 +70,7 @@ def main(argv=None) -> int:
             r = simulate(gains.controller(args.controller, arm, recovery=recovery), scenario,
                          on_divergence="record")
             err = np.inf if r.divergence else float(np.abs(r.e[r.t >= 20.0]).max())
-            cells.append(f"{err:22.3g}")
+            cells.append(f"{err:.3g} ({recovery_time(r, fault.end):.2f} s)".rjust(24))
         print(f"{vname:32s}" + "".join(cells), flush=True)
         rows.append([vname] + [c.strip() for c in cells])
     out = Path(args.out)

@@ -13,13 +13,14 @@ function called from another, edited, file.
 from pathlib import Path
 
 try:
-    import numba
+    from numba import config as _config
     from numba import njit
 
-    if not numba.config.CACHE_DIR:       # NUMBA_CACHE_DIR set by the user wins
+    if not _config.CACHE_DIR:  # type: ignore[attr-defined]  # set at import; NUMBA_CACHE_DIR wins
         from ftc_pin._cache import numba_cache_dir
 
-        numba.config.CACHE_DIR = str(numba_cache_dir(Path(__file__).resolve().parent))
+        _config.CACHE_DIR = str(  # type: ignore[attr-defined]  # numba reads it per decoration
+            numba_cache_dir(Path(__file__).resolve().parent))
 except ImportError:  # pragma: no cover
     def njit(*args, **kwargs):  # type: ignore[no-redef]  # numba's decorator, as a no-op
         if args and callable(args[0]):

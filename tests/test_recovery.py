@@ -20,11 +20,12 @@ import pytest
 
 import ftc_pin
 from ftc_pin.control.controllers import GainSet
-from ftc_pin.control.funnel import Funnel, funnel_check, funnel_mu
+from ftc_pin.control.funnel import FUNNEL_EXIT, FUNNEL_RESTORED, Funnel, funnel_check, funnel_mu
 from ftc_pin.control.recovery import Recovery
 from ftc_pin.control.reference import ReferenceSample
 from ftc_pin.experiments.paper import PAPER_GAINS
 from ftc_pin.plant.actuators import FloatFault, HardOver
+from ftc_pin.sim.fault_metrics import recovery_time
 from ftc_pin.sim.scenario import paper_scenario
 from ftc_pin.sim.simulator import simulate
 
@@ -288,3 +289,50 @@ def test_observer_watchdog_keeps_a_lost_panda_run_going():
     on = simulate(gains.controller("ftbceso", robot), scenario, on_divergence="record")
     assert on.divergence is None and on.metadata["observer_resets"]
     assert np.all(np.abs(on.u) <= scenario.saturation.resolve(robot))
+
+
+def test_a_recovering_joint_returns_to_the_nominal_funnel():
+    """After an exit the joint is recovering (fourth row of μ) until margin × |e| fits the
+    nominal funnel (21); then its funnel is the nominal one again, exactly."""
+    f = Funnel(mu0=0.8, mu_inf=0.05, decay=1.0)
+    params, state = f.kernel_params(reset=True, reset_margin=3.0), f.initial_state(2)
+    inside, mu = np.empty(2, dtype=np.bool_), np.empty((4, 2))
+    ones = np.ones(2)
+    assert funnel_check(params, state, 5.0, np.array([0.0, 0.2]), ones, ones, inside, mu) \
+        == FUNNEL_EXIT
+    assert mu[3].tolist() == [0.0, 1.0] and mu[0, 1] == pytest.approx(0.6)
+    nominal = f.mu(6.0)                                  # 0.0551 rad
+    small = nominal / 3.0
+    assert funnel_check(params, state, 6.0, np.array([0.0, 1.01 * small]), ones, ones,
+                        inside, mu) == 0                 # not yet: 3 |e| > μ(t)
+    assert mu[3, 1] == 1.0 and mu[0, 1] > nominal
+    assert funnel_check(params, state, 6.0, np.array([0.0, 0.99 * small]), ones, ones,
+                        inside, mu) == FUNNEL_RESTORED
+    assert mu[3].tolist() == [0.0, 0.0]
+    np.testing.assert_allclose(mu[:3, 1], f.mu_derivatives(6.0), rtol=1e-12)
+
+
+def _recovery_time(arm, fault, recovery):
+    result = _run(arm, "ftbceso", fault, recovery, gains=PAPER_GAINS)
+    return recovery_time(result, fault.end)
+
+
+def test_recovery_bandwidth_brings_the_hard_over_back_within_two_seconds(arm):
+    """Issue 15's 0.2 s hard-over with the shipped gains: FTBCESO is back inside the nominal
+    funnel 1.0 s after the fault with the recovery bandwidth, 2.4 s without (K20 alone)."""
+    assert _recovery_time(arm, HARD_OVER, Recovery()) < 1.5
+    assert _recovery_time(arm, HARD_OVER, Recovery(recovery_bandwidth=0.0)) > 2.0
+
+
+def test_recovery_runs_are_identical_in_both_engines(arm):
+    """A run that leaves the funnel, resets, recovers with the bandwidth and is restored to the
+    nominal funnel: the compiled and the Python engine agree exactly."""
+    base = paper_scenario(duration=10.0)
+    sc = replace(base, faults=base.faults + (HARD_OVER,))
+    controller = PAPER_GAINS.controller("ftbceso", arm)
+    fast = simulate(controller, sc, engine="compiled")
+    slow = simulate(controller, sc, engine="python")
+    assert fast.metadata["funnel_resets"] and fast.metadata["funnel_restored"]
+    assert fast.metadata == slow.metadata
+    for key in ("q", "v", "u", "tau", "x_hat", "mu"):
+        assert np.array_equal(fast.arrays[key], slow.arrays[key]), key

@@ -124,11 +124,11 @@ class Funnel:
                    sigma_upper=sigma_upper)
 
     def initial_state(self, nv: int) -> np.ndarray:
-        """The run-time state (2, nv) of :func:`funnel_mu`: μ0'_i = μ0, t'_i = 0 (21)."""
-        return np.array([np.full(nv, self.mu0), np.zeros(nv)])
+        """The run-time state (3, nv) of :func:`funnel_mu`: μ0'_i = μ0, t'_i = 0, recovering_i = 0."""
+        return np.array([np.full(nv, self.mu0), np.zeros(nv), np.zeros(nv)])
 
     def kernel_params(self, reset: bool = False, reset_margin: float = 3.0) -> np.ndarray:
-        """[μ0, μ∞, κf, reset margin, reset on (0/1)]: the funnel as :func:`funnel_mu` takes it."""
+        """[μ0, μ∞, κf, reset margin, reset on (0/1)]: the funnel as :func:`funnel_check` takes it."""
         return np.array([self.mu0, self.mu_inf, self.decay, float(reset_margin), float(reset)])
 
     # ------------------------------------------------------------ transform
@@ -193,7 +193,8 @@ def funnel_mu(params, state, t, mu):
         state: (2, nv) rows μ0'_i and t'_i (initially μ0 and 0: the nominal funnel (21)
             on every joint).
         t: time [s].
-        mu: output rows μ, μ̇, μ̈ [rad, rad/s, rad/s²], shape (3, nv).
+        mu: output rows μ, μ̇, μ̈ [rad, rad/s, rad/s²], shape (3, nv), and with a fourth row
+            the joint's recovering flag (0/1) for the law (``Recovery.recovery_bandwidth``).
     """
     decay = params[2]
     for i in range(state.shape[1]):
@@ -201,6 +202,13 @@ def funnel_mu(params, state, t, mu):
         mu[0, i] = a + params[1]
         mu[1, i] = -decay * a
         mu[2, i] = decay ** 2 * a
+        if mu.shape[0] > 3:
+            mu[3, i] = state[2, i]
+
+
+#: :func:`funnel_check`'s events, a bit each: an exit re-initialised a joint's funnel; a
+#: recovering joint is back on the nominal funnel.
+FUNNEL_EXIT, FUNNEL_RESTORED = 1, 2
 
 
 @njit(cache=True)
@@ -211,20 +219,45 @@ def funnel_check(params, state, t, e1, s1, s2, inside, mu):
     t'_i = t, with n_i = e1i/σ2i or −e1i/σ1i (the width that puts e1i on its bound): its
     funnel then contains e1i with the margin (Remark 2) and decays again from there; the
     other joints' funnels are untouched (a lost joint does not widen the healthy ones').
-    ``mu`` (3, nv) receives μ, μ̇, μ̈ after any reset (:func:`funnel_mu`).
+    The joint is then *recovering* until margin · n_i is within the nominal funnel (21), when
+    its funnel is the nominal one again (μ0'_i = μ0, t'_i = 0): the reset funnel alone decays
+    towards μ∞ but stays wider than the nominal one for good, and with it the law's
+    stiffness H e_z ∝ 1/μ² stays low.
+    ``mu`` (3, nv) receives μ, μ̇, μ̈ after any change (:func:`funnel_mu`).
+
+    Args:
+        params: :meth:`Funnel.kernel_params`.
+        state: (3, nv) rows μ0'_i, t'_i, recovering_i (0/1), updated in place.
+        t: time [s].
+        e1: tracking error, shape (nv,) [rad].
+        s1: σ1 per joint (20).
+        s2: σ2 per joint (20).
+        inside: output, shape (nv,) bool.
+        mu: output rows μ, μ̇, μ̈ (and recovering), shape (3 or 4, nv) (:func:`funnel_mu`).
 
     Returns:
-        True when some joint's funnel was reset.
+        The events at t, a sum of FUNNEL_EXIT and FUNNEL_RESTORED (0: none).
     """
     funnel_mu(params, state, t, mu)
-    reset = False
+    events = 0
+    margin = params[3]
     for i in range(e1.shape[0]):
         inside[i] = -s1[i] * mu[0, i] < e1[i] < s2[i] * mu[0, i]
-        if not inside[i] and params[4] > 0.5:
-            n_i = e1[i] / s2[i] if e1[i] >= 0.0 else -e1[i] / s1[i]
-            state[0, i] = max(params[3] * n_i, mu[0, i])
+        if params[4] < 0.5:
+            continue
+        n_i = e1[i] / s2[i] if e1[i] >= 0.0 else -e1[i] / s1[i]
+        if not inside[i]:
+            state[0, i] = max(margin * n_i, mu[0, i])
             state[1, i] = t
-            reset = True
-    if reset:
+            state[2, i] = 1.0
+            events |= FUNNEL_EXIT
+        elif state[2, i] > 0.5:        # recovering: back on the nominal funnel?
+            nominal = (params[0] - params[1]) * math.exp(-params[2] * t) + params[1]
+            if margin * n_i <= nominal:
+                state[0, i] = params[0]
+                state[1, i] = 0.0
+                state[2, i] = 0.0
+                events |= FUNNEL_RESTORED
+    if events:
         funnel_mu(params, state, t, mu)
-    return reset
+    return events

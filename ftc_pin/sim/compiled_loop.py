@@ -148,10 +148,10 @@ def run_steps(k_range, models, law, observer, plant_pack, faults, funnel, refere
         observer: (σ1, σ2, σ3).
         plant_pack: (F_v, F_c, F_ext, force window, limits u_m, max speed).
         faults: the actuator table and memory (α, ũ, mode, hard, previous, locked, active).
-        funnel: (params, state (2, nv), σ1, σ2) of :func:`~ftc_pin.control.funnel.funnel_check`.
+        funnel: (params, state (3, nv), σ1, σ2) of :func:`~ftc_pin.control.funnel.funnel_check`.
         reference: (times, dt, q_d, ẋd, ẍd).
         rk: (A, b, c) of the tableau.
-        rec: the record arrays (states, inside, e, z, u, τ, Δd, Δd̂, μ, reset, ESO reset,
+        rec: the record arrays (states, inside, e, z, u, τ, Δd, Δd̂, μ, funnel events, ESO reset,
             saturated), filled row by row.
         y_pair: (y, y_next); y is advanced in place.
 
@@ -167,7 +167,7 @@ def run_steps(k_range, models, law, observer, plant_pack, faults, funnel, refere
     fparams, fstate, fs1, fs2 = funnel
     times, dt, q_ref, v_ref, a_ref = reference
     A, b, c = rk
-    (states, inside, e_rec, z_rec, u_rec, tau_rec, dist_rec, estimate_rec, mu_rec, reset_rec,
+    (states, inside, e_rec, z_rec, u_rec, tau_rec, dist_rec, estimate_rec, mu_rec, funnel_rec,
      observer_reset_rec, saturated_rec) = rec
     y, y_next = y_pair
     iv, ix2, ix3 = 2 * nq, 2 * nq + nv, 2 * nq + 2 * nv
@@ -177,7 +177,7 @@ def run_steps(k_range, models, law, observer, plant_pack, faults, funnel, refere
     jac = np.empty((3, nv))
     M, C, G = np.empty((nv, nv)), np.empty((nv, nv)), np.empty(nv)   # the nominal terms
     e1 = np.empty(nv)
-    mu = np.empty((3, nv))     # μ, μ̇, μ̈ per joint
+    mu = np.empty((4, nv))     # μ, μ̇, μ̈, recovering per joint
     ks = np.empty((S, ny))     # stage derivatives (tangent space, 5 nv)
     incr = np.empty(ks.shape[1])
     yi = np.empty(ny)
@@ -191,7 +191,7 @@ def run_steps(k_range, models, law, observer, plant_pack, faults, funnel, refere
                 e1[i] = q[i] - q_ref[k, i]
         else:
             _difference(models[2], q_ref[k].ctypes.data, q.ctypes.data, e1.ctypes.data)
-        reset_rec[k] = funnel_check(fparams, fstate, t, e1, fs1, fs2, inside[k], mu)
+        funnel_rec[k] = funnel_check(fparams, fstate, t, e1, fs1, fs2, inside[k], mu)
         if reset_on_exit and not inside[k].all():
             reset_observer(y, nq, nv)
             observer_reset_rec[k] = True
@@ -262,7 +262,7 @@ def run_loop(native, run, rec, *, progress, on_failure):
     funnel = (run.funnel_params, run.funnel_state, run.funnel_sigmas[0], run.funnel_sigmas[1])
     reference = (run.times, float(run.dt), run.q_ref, run.v_ref, run.a_ref)
     records = (rec.states, rec.inside, rec.e, rec.z, rec.u, rec.tau, rec.disturbance,
-               rec.disturbance_estimate, rec.mu, rec.funnel_reset, rec.observer_reset,
+               rec.disturbance_estimate, rec.mu, rec.funnel_events, rec.observer_reset,
                rec.saturated)
     y = run.y0.copy()
     y_pair = (y, np.empty_like(y))

@@ -42,7 +42,7 @@ from typing import Callable, cast
 import numpy as np
 
 from ftc_pin.control.controllers import BacksteppingController, command
-from ftc_pin.control.funnel import funnel_check
+from ftc_pin.control.funnel import FUNNEL_EXIT, FUNNEL_RESTORED, funnel_check
 from ftc_pin.control.reference import ReferenceSample
 from ftc_pin.exceptions import InvalidParameter, NativeKernelUnavailable, SimulationDiverged
 from ftc_pin.model.protocol import ArmModel
@@ -76,7 +76,7 @@ class RunInputs:
         fv, fc (nv,): friction (51); force (3,) [N] and force_window: (50).
         observer_sigmas: (σ1, σ2, σ3) of the ESO (19).
         funnel_params, funnel_state: of :func:`~ftc_pin.control.funnel.funnel_check`
-            (the state (2, nv) is updated in place during the run); funnel_sigmas: (σ1, σ2) (20).
+            (the state (3, nv) is updated in place during the run); funnel_sigmas: (σ1, σ2) (20).
         rk: (A, b, c) of the tableau; y0: the initial flat state.
         saturate_command, reset_diverged, reset_observer_on_exit: the step's switches.
         max_velocity: divergence threshold [rad/s].
@@ -123,7 +123,7 @@ class Records:
         self.disturbance = np.empty((n + 1, nv))
         self.disturbance_estimate = np.empty((n + 1, nv))
         self.mu = np.empty((n + 1, nv))
-        self.funnel_reset = np.zeros(n + 1, dtype=bool)
+        self.funnel_events = np.zeros(n + 1, dtype=np.int64)   # funnel_check's event bits
         self.observer_reset = np.zeros(n + 1, dtype=bool)
         self.saturated = np.zeros((n + 1, nv), dtype=bool)
         self.done = -1          # the last step whose row is complete
@@ -278,13 +278,14 @@ def _python_loop(run: RunInputs, rec: Records, progress) -> None:
             return out
 
     y = run.y0.copy()
-    mu_terms = np.empty((3, nv))        # μ, μ̇, μ̈ per joint of the run-time funnel
+    mu_terms = np.empty((4, nv))        # μ, μ̇, μ̈, recovering per joint (run-time funnel)
     for k in range(n + 1):
         t = run.times[k]
         q, _, v, _, x3h = layout.split(y)
         terms = ctrl_model._dynamics_terms(q, v)
         e1 = controller.tracking_error(q, run.q_ref[k])
-        rec.funnel_reset[k] = funnel_check(fparams, fstate, t, e1, s1, s2, rec.inside[k], mu_terms)
+        rec.funnel_events[k] = funnel_check(fparams, fstate, t, e1, s1, s2, rec.inside[k],
+                                            mu_terms)
         if run.reset_observer_on_exit and not rec.inside[k].all():
             reset_observer(y, nq, nv)               # the views q … x3h see the new values
             rec.observer_reset[k] = True
@@ -359,7 +360,9 @@ def _assemble(run: RunInputs, rec: Records, scenario: Scenario, divergence) -> S
         "funnel_resets": [{"t": float(t[k]),
                            "joints": [run.names[j] for j in np.flatnonzero(~rec.inside[k])],
                            "mu0": [float(rec.mu[k, j]) for j in np.flatnonzero(~rec.inside[k])]}
-                          for k in np.flatnonzero(rec.funnel_reset)],
+                          for k in np.flatnonzero(rec.funnel_events & FUNNEL_EXIT)],
+        "funnel_restored": [float(t[k]) for k in np.flatnonzero(rec.funnel_events
+                                                                  & FUNNEL_RESTORED)],
         "observer_resets": [float(t[k]) for k in np.flatnonzero(rec.observer_reset)],
     }
     if divergence is not None:
