@@ -44,7 +44,7 @@ VARIANTS = {
     "no ESO reset at exit": Recovery(reset_observer_on_exit=False),
     "no saturation, no ESO reset": Recovery(saturate_command=False, reset_observer_on_exit=False),
     "no exit rule, no funnel reset": Recovery(consistent_exit=False, funnel_reset=False),
-    "no recovery bandwidth": Recovery(recovery_bandwidth=0.0),
+    "no damping injection": Recovery(damping=0.0),
     "strict (all off)": Recovery.strict(),
 }
 

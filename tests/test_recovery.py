@@ -8,7 +8,8 @@ a 0.3 s float of joint 2 at 12.2 s. "Recovers" means max |e1| over the last 10 s
 "lost" means the run diverged or that error is above 1 rad. A mechanism's test switches it off
 alone (or, where two mechanisms each suffice, with its twin off too: the consistent exit rule and
 the funnel reset; the saturated command and the ESO reset) and shows the loss, then switches it on
-and shows the recovery.
+and shows the recovery. The damping injection makes the loop robust enough that the saturated
+command and the ESO reset are not needed for the 0.93 s float any more: their tests hold it off.
 """
 
 from __future__ import annotations
@@ -77,7 +78,7 @@ LONG_FLOAT = FloatFault(onset=12.2, end=13.13, joints=("joint2",))
 
 def test_saturated_command_is_needed_without_the_observer_reset(arm):
     """ESO anti-windup: with the ESO reset off, an ESO driven by the raw u_law does not recover."""
-    others = Recovery(reset_observer_on_exit=False)
+    others = Recovery(reset_observer_on_exit=False, damping=0.0)
     assert _final_error(_run(arm, "ftbceso", LONG_FLOAT, replace(others, saturate_command=False))) > 0.5
     assert _final_error(_run(arm, "ftbceso", LONG_FLOAT, others)) < 0.05
 
@@ -104,7 +105,7 @@ def test_funnel_reset_recovers_without_the_consistent_exit_rule(arm):
 
 def test_observer_reset_at_an_exit_prevents_a_stale_compensation(arm):
     """A 0.93 s float of joint 2, raw u_law into the ESO: without the ESO reset FTBCESO does not recover."""
-    others = Recovery(saturate_command=False)
+    others = Recovery(saturate_command=False, damping=0.0)
     off = replace(others, reset_observer_on_exit=False)
     assert _final_error(_run(arm, "ftbceso", LONG_FLOAT, off)) > 0.5
     result = _run(arm, "ftbceso", LONG_FLOAT, others)
@@ -292,24 +293,24 @@ def test_observer_watchdog_keeps_a_lost_panda_run_going():
 
 
 def test_a_recovering_joint_returns_to_the_nominal_funnel():
-    """After an exit the joint is recovering (fourth row of μ) until margin × |e| fits the
+    """After an exit the joint is recovering (third state row) until margin × |e| fits the
     nominal funnel (21); then its funnel is the nominal one again, exactly."""
     f = Funnel(mu0=0.8, mu_inf=0.05, decay=1.0)
     params, state = f.kernel_params(reset=True, reset_margin=3.0), f.initial_state(2)
-    inside, mu = np.empty(2, dtype=np.bool_), np.empty((4, 2))
+    inside, mu = np.empty(2, dtype=np.bool_), np.empty((3, 2))
     ones = np.ones(2)
     assert funnel_check(params, state, 5.0, np.array([0.0, 0.2]), ones, ones, inside, mu) \
         == FUNNEL_EXIT
-    assert mu[3].tolist() == [0.0, 1.0] and mu[0, 1] == pytest.approx(0.6)
+    assert state[2].tolist() == [0.0, 1.0] and mu[0, 1] == pytest.approx(0.6)
     nominal = f.mu(6.0)                                  # 0.0551 rad
     small = nominal / 3.0
     assert funnel_check(params, state, 6.0, np.array([0.0, 1.01 * small]), ones, ones,
                         inside, mu) == 0                 # not yet: 3 |e| > μ(t)
-    assert mu[3, 1] == 1.0 and mu[0, 1] > nominal
+    assert state[2, 1] == 1.0 and mu[0, 1] > nominal
     assert funnel_check(params, state, 6.0, np.array([0.0, 0.99 * small]), ones, ones,
                         inside, mu) == FUNNEL_RESTORED
-    assert mu[3].tolist() == [0.0, 0.0]
-    np.testing.assert_allclose(mu[:3, 1], f.mu_derivatives(6.0), rtol=1e-12)
+    assert state[2].tolist() == [0.0, 0.0]
+    np.testing.assert_allclose(mu[:, 1], f.mu_derivatives(6.0), rtol=1e-12)
 
 
 def _recovery_time(arm, fault, recovery):
@@ -317,16 +318,38 @@ def _recovery_time(arm, fault, recovery):
     return recovery_time(result, fault.end)
 
 
-def test_recovery_bandwidth_brings_the_hard_over_back_within_two_seconds(arm):
+def test_damping_brings_the_hard_over_back_within_two_seconds(arm):
     """Issue 15's 0.2 s hard-over with the shipped gains: FTBCESO is back inside the nominal
-    funnel 1.0 s after the fault with the recovery bandwidth, 2.4 s without (K20 alone)."""
+    funnel 1.1 s after the fault with the damping injection, 2.4 s or later without it."""
     assert _recovery_time(arm, HARD_OVER, Recovery()) < 1.5
-    assert _recovery_time(arm, HARD_OVER, Recovery(recovery_bandwidth=0.0)) > 2.0
+    assert _recovery_time(arm, HARD_OVER, Recovery(damping=0.0)) > 2.0
+
+
+def test_damping_keeps_ftbceso_steady_under_a_loss_of_effectiveness(arm):
+    """Joint 2 keeps 21 % of its torque from 12 s on (1 kg payload on the plant, the paper
+    scenario's own faults left out): without the damping injection the ESO loop oscillates out
+    of the funnel again and again (max |e| over the last 10 s ≈ 1 rad); with it FTBCESO holds
+    the arm to 0.005 rad, below BC's 0.02 rad."""
+    from ftc_pin.campaign import RobotSource
+    from ftc_pin.plant.actuators import LossOfEffectiveness
+
+    plant = RobotSource("paper").plant(1.0)
+    sc = replace(paper_scenario(), faults=(LossOfEffectiveness(onset=12.0, joints=("joint2",),
+                                                               effectiveness=0.21),))
+
+    def final(kind, recovery):
+        r = simulate(PAPER_GAINS.controller(kind, arm, recovery=recovery), sc, plant,
+                     on_divergence="record")
+        return _final_error(r)
+
+    assert final("ftbceso", Recovery(damping=0.0)) > 0.5
+    damped = final("ftbceso", Recovery())
+    assert damped < 0.01 and damped < final("bc", Recovery())
 
 
 def test_recovery_runs_are_identical_in_both_engines(arm):
-    """A run that leaves the funnel, resets, recovers with the bandwidth and is restored to the
-    nominal funnel: the compiled and the Python engine agree exactly."""
+    """A run that leaves the funnel, resets, is restored to the nominal funnel, with the damping
+    injection acting: the compiled and the Python engine agree exactly."""
     base = paper_scenario(duration=10.0)
     sc = replace(base, faults=base.faults + (HARD_OVER,))
     controller = PAPER_GAINS.controller("ftbceso", arm)

@@ -28,7 +28,9 @@ def strict_runs():
 
 @pytest.fixture(scope="module")
 def default_runs():
-    return make_regression.runs()
+    # Damping injection acts in every run (it is a gain, not an event); every other mechanism
+    # acts only outside the paper's conditions.
+    return make_regression.runs(Recovery(damping=0.0))
 
 
 def _assert_same(result, saved, name):
@@ -45,5 +47,6 @@ def test_strict_run_is_bit_identical_to_the_saved_one(name, saved, strict_runs):
 
 @pytest.mark.parametrize("name", ["paper_bc", "paper_bceso", "ur5"])
 def test_recovery_changes_nothing_where_no_mechanism_acts(name, saved, default_runs):
-    """Runs that never leave the funnel nor saturate are bit-identical with every mechanism on."""
+    """Runs that never leave the funnel nor saturate are bit-identical with every mechanism on
+    but the damping injection."""
     _assert_same(default_runs[name], saved, name)

@@ -164,7 +164,7 @@ class BacksteppingController:
         self._constants = np.array([funnel.exit_margin, gains.beta, gains.smoothing,
                                     float(self._fractional), float(self.eso_compensation),
                                     float(recovery.consistent_exit),
-                                    recovery.recovery_bandwidth])
+                                    recovery.damping])
         self.funnel_params = funnel.kernel_params(recovery.funnel_reset, recovery.reset_margin)
 
     @property
@@ -232,12 +232,12 @@ def backstepping_law(e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu_terms, joint_pa
         M: mass matrix, shape (nv, nv).
         C: Coriolis matrix, shape (nv, nv).
         G: gravity torque, shape (nv,) [N·m].
-        mu_terms: rows μ, μ̇, μ̈ per joint at t, shape (3, nv), and optionally a fourth, the
-            joint's recovering flag (0/1) (the run-time funnel,
+        mu_terms: rows μ, μ̇, μ̈ per joint at t, shape (3, nv) (the run-time funnel,
             :func:`~ftc_pin.control.funnel.funnel_mu`).
         joint_params: rows σ1, σ2, K10, K20, K11, K21, Λ, shape (7, nv).
         constants: [exit margin, β, ε, fractional (0/1), ESO compensation (0/1),
-            consistent exit rule (0/1), recovery bandwidth λ [rad/s] (0: off)].
+            consistent exit rule (0/1), damping λd [rad/s] (0: off;
+            :class:`~ftc_pin.control.recovery.Recovery`)].
 
     Returns:
         (u, z, H, α1, α̇1, e2, inside).
@@ -249,7 +249,7 @@ def backstepping_law(e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu_terms, joint_pa
     fractional = constants[3] > 0.5
     eso_compensation = constants[4] > 0.5
     consistent_exit = constants[5] > 0.5
-    boost = constants[6] if mu_terms.shape[0] > 3 else 0.0
+    damping = constants[6]
     n = e1.shape[0]
     z = np.empty(n)
     H = np.empty(n)
@@ -305,10 +305,9 @@ def backstepping_law(e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu_terms, joint_pa
         for j in range(n):      # plain loops: BLAS calls cost more than nv² flops here
             c_alpha += C[i, j] * alpha1[j]
             m_accel += M[i, j] * accel[j]
-        if boost > 0.0 and mu_terms[3, i] > 0.5:    # recovering: − λ R M R e2
-            for j in range(n):
-                if mu_terms[3, j] > 0.5:
-                    m_accel -= boost * M[i, j] * e2[j]
+        if damping > 0.0:
+            for j in range(n):      # damping injection − λd M e2 (Recovery.damping)
+                m_accel -= damping * M[i, j] * e2[j]
         u[i] = feedback[i] + G[i] + c_alpha + m_accel
     return u, z, H, alpha1, alpha1_dot, e2, inside
 

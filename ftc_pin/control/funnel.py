@@ -190,11 +190,10 @@ def funnel_mu(params, state, t, mu):
 
     Args:
         params: :meth:`Funnel.kernel_params`.
-        state: (2, nv) rows μ0'_i and t'_i (initially μ0 and 0: the nominal funnel (21)
-            on every joint).
+        state: (3, nv) rows μ0'_i, t'_i and recovering_i (initially μ0, 0, 0: the nominal
+            funnel (21) on every joint).
         t: time [s].
-        mu: output rows μ, μ̇, μ̈ [rad, rad/s, rad/s²], shape (3, nv), and with a fourth row
-            the joint's recovering flag (0/1) for the law (``Recovery.recovery_bandwidth``).
+        mu: output rows μ, μ̇, μ̈ [rad, rad/s, rad/s²], shape (3, nv).
     """
     decay = params[2]
     for i in range(state.shape[1]):
@@ -202,8 +201,6 @@ def funnel_mu(params, state, t, mu):
         mu[0, i] = a + params[1]
         mu[1, i] = -decay * a
         mu[2, i] = decay ** 2 * a
-        if mu.shape[0] > 3:
-            mu[3, i] = state[2, i]
 
 
 #: :func:`funnel_check`'s events, a bit each: an exit re-initialised a joint's funnel; a
@@ -233,7 +230,7 @@ def funnel_check(params, state, t, e1, s1, s2, inside, mu):
         s1: σ1 per joint (20).
         s2: σ2 per joint (20).
         inside: output, shape (nv,) bool.
-        mu: output rows μ, μ̇, μ̈ (and recovering), shape (3 or 4, nv) (:func:`funnel_mu`).
+        mu: output rows μ, μ̇, μ̈, shape (3, nv) (:func:`funnel_mu`).
 
     Returns:
         The events at t, a sum of FUNNEL_EXIT and FUNNEL_RESTORED (0: none).

@@ -40,17 +40,19 @@ failures; each is on by default and can be switched off alone
   margin × |e| is within the nominal funnel, when its funnel is the nominal one (21)
   again (the reset funnel alone stays wider for good, and with it the law's stiffness
   H e_z ∝ 1/μ² stays low). Off: the error stays clipped until it comes back.
-* **recovery_bandwidth** — while joints recover from an exit (R: 1 on their diagonal;
-  needs the funnel reset, which defines "recovering"), the law adds
-  −λ R M R e2 to u: the velocity loop of the recovering joints closes at λ rad/s. In
-  V2 = V1 + ½ e2ᵀ M e2 (40) this adds −λ (R e2)ᵀ M (R e2) ≤ 0 to V̇2, so Theorem 1's
-  argument is untouched (it is a larger, configuration-scaled K20 on those joints). Why:
-  the paper's K20 is small because near the funnel's end the barrier term H e_z ∝ 1/μ²
-  provides the stiffness; after a reset μ is wide, H e_z is gone and the e2 loop's time
-  constant is M_ii/K20 (paper arm: 1–2.5 s): the last radian of a recovery crawled at
-  0.7 rad/s for 1.4 s. Full M, not its diagonal: a diagonal λ M_ii on the coupled,
-  saturating 2-link arm made joint 2 whip at 100 rad/s after an all-joint hard-over.
-  Off: K20 alone.
+* **damping** — damping injection, always on: u gets −λd M e2 (λd = 10 rad/s): the velocity
+  loop closes at λd rad/s, scaled by the nominal inertia (−λd e2ᵀ M e2 ≤ 0 in V̇2: a larger,
+  configuration-dependent K20). Why, twice. After a funnel reset μ is wide, the barrier term
+  H e_z ∝ 1/μ² is gone and only K20 is left: the e2 loop's time constant M_ii/K20 is 1–2.5 s
+  on the paper arm, and the last radian of a recovery crawled for seconds (issue 15's 0.2 s
+  hard-over: back in the nominal funnel 2.4 s after the fault, 1.1 s with λd). And near the
+  funnel's end H e_z is a stiffness of ≈ 900 N·m/rad on the paper arm against
+  K20 = 1.98 N·m·s/rad of damping, so the e–e2 loop is
+  lightly damped (ζ ≈ 0.13); with an ESO of comparable bandwidth (ω = 23.3 rad/s) a loss of
+  effectiveness α ≈ 0.2–0.6 (input gain 1/α below the model's) made BCESO and FTBCESO
+  oscillate and leave the funnel again and again where BC held the joint to 0.02 rad. With
+  λd the same runs end 10–100× below BC. This is the one mechanism that acts in the paper's
+  own scenario: Table 3 changes (REPORT.md states both modes).
 * **reset_observer_on_exit** — while the error is outside the funnel the loop is outside
   the conditions of Lemma 3 and Theorem 2 (bounded estimation error): after a float or a
   hard-over the ESO has learnt "disturbance ≈ command" and, once the actuator responds
@@ -90,7 +92,7 @@ class Recovery:
         saturate_command: command and ESO input are sat(u_law) with the known limits.
         funnel_reset: re-initialise μ to contain the error when it leaves the funnel.
         reset_margin: μ0' = reset_margin · (the μ that puts the error on the bound), > 1.
-        recovery_bandwidth: λ [rad/s] >= 0: while joints recover, u gets − λ R M R e2 (0: off).
+        damping: λd [rad/s] >= 0: u always gets − λd M e2, damping injection (0: off).
         reset_observer_on_exit: re-initialise the ESO at the measured state at a funnel exit.
         reset_diverged_observer: re-initialise an ESO whose state stops being finite while the
             plant's is finite (every controller), instead of ending the run.
@@ -100,7 +102,7 @@ class Recovery:
     saturate_command: bool = True
     funnel_reset: bool = True
     reset_margin: float = 3.0
-    recovery_bandwidth: float = 10.0
+    damping: float = 10.0
     reset_observer_on_exit: bool = True
     reset_diverged_observer: bool = True
 
@@ -116,18 +118,17 @@ class Recovery:
         if not math.isfinite(margin) or margin <= 1.0:
             raise InvalidParameter(f"Recovery.reset_margin must be a number > 1, got {margin!r}.")
         object.__setattr__(self, "reset_margin", float(margin))
-        lam = self.recovery_bandwidth
+        lam = self.damping
         if isinstance(lam, bool) or not isinstance(lam, (int, float)) or not (
                 math.isfinite(lam) and lam >= 0.0):
-            raise InvalidParameter(f"Recovery.recovery_bandwidth must be a number >= 0 [rad/s], "
-                                   f"got {lam!r}.")
-        object.__setattr__(self, "recovery_bandwidth", float(lam))
+            raise InvalidParameter(f"Recovery.damping must be a number >= 0 [rad/s], got {lam!r}.")
+        object.__setattr__(self, "damping", float(lam))
 
     @classmethod
     def strict(cls) -> "Recovery":
         """The paper's literal law: every mechanism off."""
         return cls(consistent_exit=False, saturate_command=False, funnel_reset=False,
-                   recovery_bandwidth=0.0,
+                   damping=0.0,
                    reset_observer_on_exit=False,
                    reset_diverged_observer=False)
 
@@ -135,7 +136,7 @@ class Recovery:
     def is_strict(self) -> bool:
         """True when every mechanism is off."""
         return not (self.consistent_exit or self.saturate_command or self.funnel_reset
-                    or self.recovery_bandwidth > 0
+                    or self.damping > 0
                     or self.reset_observer_on_exit or self.reset_diverged_observer)
 
     def as_dict(self) -> dict:
@@ -143,7 +144,7 @@ class Recovery:
         return {"consistent_exit": self.consistent_exit,
                 "saturate_command": self.saturate_command,
                 "funnel_reset": self.funnel_reset, "reset_margin": self.reset_margin,
-                "recovery_bandwidth": self.recovery_bandwidth,
+                "damping": self.damping,
                 "reset_observer_on_exit": self.reset_observer_on_exit,
                 "reset_diverged_observer": self.reset_diverged_observer}
 

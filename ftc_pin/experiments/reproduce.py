@@ -78,7 +78,7 @@ def reproduce(out_dir, *, gains: GainSet = PAPER_GAINS, progress=None, figures: 
         "divergences": {kind: {"diverged_at": r.divergence.t, "cause": r.divergence.message}
                         for kind, r in results.items() if r.divergence is not None},
         "mode": "strict" if strict else "default",
-        "other_mode": {"mode": "default" if strict else "strict",
+        "other_mode": {"mode": "default" if strict else "strict", "recovery": other.as_dict(),
                        "controllers": {k: m.as_dict() for k, m in other_metrics.items()}},
         "events": {kind: {"funnel_resets": len(r.metadata["funnel_resets"]),
                           "observer_resets": len(r.metadata["observer_resets"]),
@@ -171,8 +171,8 @@ def _recovery_section(summary: dict) -> list[str]:
     lines = ["## The fault-recovery mechanisms and Table 3", "",
              f"This run uses the **{mode}** law"
              + (" (every recovery mechanism on: consistent exit rule, saturated command driving "
-                "the ESO, funnel re-initialisation, ESO re-initialisation at an exit; "
-                "`docs/recovery.md`)" if mode == "default" else
+                "the ESO, funnel re-initialisation, ESO re-initialisation at an exit, observer "
+                "watchdog, damping injection; `docs/recovery.md`)" if mode == "default" else
                 " (`--strict`: the paper's literal law, no recovery mechanism)")
              + f". The {other['mode']} law's Table 3 was computed beside it:", "",
              "| controller | ISE [deg²] default | ISE [deg²] strict | IAE [deg] default | "
@@ -195,13 +195,30 @@ def _recovery_section(summary: dict) -> list[str]:
         sat = ", ".join(f"{NAMES[k]} in {v['saturated_samples']}" for k, v in ev.items()
                         if v["saturated_samples"])
         resets = sum(v["funnel_resets"] + v["observer_resets"] for v in ev.values())
+        damping = summary.get("recovery", {}).get("damping") if mode == "default" else \
+            other.get("recovery", {}).get("damping")
+        if damping:
+            lines.append(f"The damping injection (u gets −λd M e2, λd = {damping:g} rad/s) acts "
+                         "at every step — it is the one mechanism that acts inside the paper's "
+                         "conditions: it is a larger, configuration-scaled K20 (V̇2 gains "
+                         "−λd e2ᵀ M e2), chosen because the paper's K20 leaves the e–e2 loop "
+                         "lightly damped near the funnel's end, where an ESO of comparable "
+                         "bandwidth oscillates after a loss of effectiveness "
+                         "(`docs/recovery.md` §6). It lowers every controller's ISE here; the "
+                         "ordering BC > BCESO > FTBCESO is "
+                         + ("kept." if all(default["bc"][k] > default["bceso"][k]
+                                           > default["ftbceso"][k] for k in ("ise_deg",
+                                                                             "iae_deg"))
+                            else "not kept.") + " `--strict` reproduces the paper's law.")
+            lines.append("")
+        events = ("the error never leaves the funnel (no funnel or ESO reset)" if resets == 0
+                  else f"{resets} funnel/ESO reset(s) occurred")
         lines.append(f"The mechanisms change {', '.join(NAMES[k] for k in changed)}, by the "
-                     "size shown: "
-                     + ("the error never leaves the funnel (no funnel or ESO reset), but "
-                        if resets == 0 else f"{resets} funnel/ESO reset(s) occurred; ")
-                     + (f"the law asks for more than u_m ({sat} sample(s)); the default sends "
+                     f"size shown; {events}; "
+                     + (f"the law asks for more than u_m ({sat} sample(s)): the default sends "
                         "sat(u_law) and drives the ESO with it, the strict law drives the ESO "
-                        "with the raw u_law, as (19) prints it." if sat else ""))
+                        "with the raw u_law, as (19) prints it." if sat
+                        else "no command exceeds u_m."))
     return lines + [""]
 
 

@@ -177,7 +177,7 @@ def run_steps(k_range, models, law, observer, plant_pack, faults, funnel, refere
     jac = np.empty((3, nv))
     M, C, G = np.empty((nv, nv)), np.empty((nv, nv)), np.empty(nv)   # the nominal terms
     e1 = np.empty(nv)
-    mu = np.empty((4, nv))     # μ, μ̇, μ̈, recovering per joint
+    mu = np.empty((3, nv))     # μ, μ̇, μ̈ per joint
     ks = np.empty((S, ny))     # stage derivatives (tangent space, 5 nv)
     incr = np.empty(ks.shape[1])
     yi = np.empty(ny)

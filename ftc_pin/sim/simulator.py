@@ -278,7 +278,7 @@ def _python_loop(run: RunInputs, rec: Records, progress) -> None:
             return out
 
     y = run.y0.copy()
-    mu_terms = np.empty((4, nv))        # μ, μ̇, μ̈, recovering per joint (run-time funnel)
+    mu_terms = np.empty((3, nv))        # μ, μ̇, μ̈ per joint of the run-time funnel
     for k in range(n + 1):
         t = run.times[k]
         q, _, v, _, x3h = layout.split(y)
