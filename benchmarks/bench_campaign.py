@@ -3,14 +3,20 @@
     python benchmarks/bench_campaign.py [--arms paper ur5] [--runs 40] [--workers 2]
                                         [--alone 5] [--json]
 
-For each arm (``paper``: the paper's 2-link URDF with PAPER_GAINS on the paper scenario; an
-example-robot-data name: its default scenario and gain rule), 30 s at 1 ms with ODE3, it measures
+For each arm (``paper``: ``ftc-pin campaign --paper``, the paper's 2-link URDF, scenario and
+gains; an example-robot-data name: ``--robot NAME``, its default scenario and gain rule), 30 s
+at 1 ms with ODE3, it measures
 
-* ``alone``: the median wall time t1 of one compiled ``simulate()`` of FTBCESO in this process
-  (after a warm-up run, so compilation is not counted);
-* ``campaign``: ``ftc-pin campaign`` semantics, ``run_campaign`` with ``--workers`` local
-  processes on ``--runs`` samples × FTBCESO, end to end (process start, model and kernel loading,
-  CSV writing, the summary and no plots), its runs per second r;
+* ``alone``: the median wall time t1 of one compiled ``simulate()`` of FTBCESO on the
+  campaign's base scenario, in this process (after a warm-up run, so compilation is not
+  counted);
+* ``campaign``: the user's command itself, ``ftc-pin campaign ARM --runs N --workers W
+  --controllers ftbceso --no-plots --quiet``, in a fresh interpreter: every default (the
+  chunking, the pool's start) is the one a user gets. Its rate r is the runs over the time the
+  command reports: the whole of ``run_campaign``, everything it pays after the arm is loaded
+  (the pool's start, each worker's loading, the runs, the CSV rows, the sorted table, the
+  summary). The whole process's wall time (interpreter start, imports and the arm's loading
+  too) is printed beside it;
 
 and prints the efficiency r / (workers / t1): 1.0 would be every core running compiled
 simulations all the time. Issue 12's target is ≥ 0.85 on the paper arm and the UR5 on a quiet
@@ -22,56 +28,74 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import shutil
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
+from pathlib import Path
+
+#: the CLI's last line: "N runs in X s (R runs/s); table: ..."
+DONE_LINE = re.compile(r"^(\d+) runs in ([0-9.]+) s ")
 
 
-def _arm(name):
-    from ftc_pin.campaign import RobotSource
-
-    if name == "paper":
-        from ftc_pin.experiments.paper import PAPER_GAINS, paper_robot
-        from ftc_pin.sim.scenario import paper_scenario
-
-        return RobotSource("paper"), paper_robot(), paper_scenario(), PAPER_GAINS
-    from ftc_pin.experiments.arms import default_gains, default_scenario
-    from ftc_pin.model.loading import load_robot
-
-    robot, _ = load_robot(robot=name)
-    scenario = default_scenario(robot)
-    return RobotSource("example", name), robot, scenario, default_gains(robot, scenario)
+def campaign_argv(name: str, *, runs: int, workers: int, out: str) -> list[str]:
+    """``ftc-pin campaign`` arguments of the measured campaign on arm ``name``."""
+    arm = ["--paper"] if name == "paper" else ["--robot", name]
+    return ["campaign", *arm, "--runs", str(runs), "--workers", str(workers),
+            "--controllers", "ftbceso", "--no-plots", "--quiet", "--out", out]
 
 
-def bench(name: str, *, runs: int, workers: int, alone: int) -> dict:
-    """Measure one arm (module docstring)."""
-    from ftc_pin.campaign import Campaign, run_campaign
+def alone(argv: list[str], repeats: int) -> list[float]:
+    """Wall times [s] of ``repeats`` compiled FTBCESO runs on the campaign's base scenario."""
+    from ftc_pin.cli.app import build_parser
+    from ftc_pin.cli.campaign import arm_from_args
     from ftc_pin.sim.simulator import simulate
 
-    source, robot, scenario, gains = _arm(name)
+    _, robot, scenario, gains = arm_from_args(build_parser().parse_args(argv))
     controller = gains.controller("ftbceso", robot)
     simulate(controller, scenario, engine="compiled")              # warm-up: JIT, kernel
     times = []
-    for _ in range(alone):
+    for _ in range(repeats):
         t = time.perf_counter()
         simulate(controller, scenario, engine="compiled")
         times.append(time.perf_counter() - t)
-    t1 = statistics.median(times)
-    campaign = Campaign.create(source, scenario=scenario, gains=gains, controllers=("ftbceso",),
-                               runs=runs, seed=0, batch_size=max(1, runs // (4 * workers)))
+    return times
+
+
+def campaign(argv: list[str]) -> tuple[int, float, float]:
+    """Run ``ftc-pin ARGV`` in a fresh interpreter: (runs, its reported wall [s], process [s])."""
+    root = str(Path(__file__).resolve().parents[1])     # this checkout's ftc_pin, not another
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        p for p in (root, os.environ.get("PYTHONPATH")) if p))
+    t = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "ftc_pin", *argv], capture_output=True,
+                          text=True, env=env, check=False)
+    process = time.perf_counter() - t
+    match = next((m for m in map(DONE_LINE.match, proc.stdout.splitlines()) if m), None)
+    if proc.returncode != 0 or match is None:
+        raise SystemExit(f"ftc-pin {' '.join(argv)} failed ({proc.returncode}):\n"
+                         f"{proc.stdout}\n{proc.stderr}")
+    return int(match.group(1)), float(match.group(2)), process
+
+
+def bench(name: str, *, runs: int, workers: int, repeats: int) -> dict:
+    """Measure one arm (module docstring)."""
     out = tempfile.mkdtemp(prefix="ftc_pin_bench_campaign_")
     try:
-        t = time.perf_counter()
-        result = run_campaign(campaign, out, workers=workers, plots=False, progress=False)
-        wall = time.perf_counter() - t
+        argv = campaign_argv(name, runs=runs, workers=workers, out=str(Path(out) / "c"))
+        times = alone(argv, repeats)
+        n, wall, process = campaign(argv)
     finally:
         shutil.rmtree(out, ignore_errors=True)
-    rate = result.new_runs / wall
+    t1 = statistics.median(times)
+    rate = n / wall
     ideal = workers / t1
-    return {"arm": name, "alone_s": t1, "alone_all_s": times, "campaign_runs": result.new_runs,
-            "campaign_wall_s": wall, "campaign_runs_per_s": rate, "ideal_runs_per_s": ideal,
-            "efficiency": rate / ideal, "workers": workers}
+    return {"arm": name, "alone_s": t1, "alone_all_s": times, "campaign_runs": n,
+            "campaign_wall_s": wall, "campaign_process_s": process, "campaign_runs_per_s": rate,
+            "ideal_runs_per_s": ideal, "efficiency": rate / ideal, "workers": workers}
 
 
 def main(argv=None) -> int:
@@ -86,12 +110,13 @@ def main(argv=None) -> int:
     print(f"load average (1 min) {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores", flush=True)
     results = []
     for name in args.arms:
-        r = bench(name, runs=args.runs, workers=args.workers, alone=args.alone)
+        r = bench(name, runs=args.runs, workers=args.workers, repeats=args.alone)
         results.append(r)
         print(f"{name:8s} one compiled run {r['alone_s']:.3f} s (median of {args.alone}); "
-              f"campaign {r['campaign_runs']} runs in {r['campaign_wall_s']:.1f} s = "
-              f"{r['campaign_runs_per_s']:.2f} runs/s; ideal {r['ideal_runs_per_s']:.2f} runs/s; "
-              f"efficiency {r['efficiency']:.2f}", flush=True)
+              f"campaign {r['campaign_runs']} runs in {r['campaign_wall_s']:.2f} s "
+              f"(process {r['campaign_process_s']:.1f} s) = {r['campaign_runs_per_s']:.2f} runs/s; "
+              f"ideal {r['ideal_runs_per_s']:.2f} runs/s; efficiency {r['efficiency']:.2f}",
+              flush=True)
     print(f"load average (1 min) {os.getloadavg()[0]:.2f}")
     if args.json:
         print(json.dumps(results))

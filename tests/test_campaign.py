@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from ftc_pin.campaign import Campaign, CampaignError, read_table
-from ftc_pin.campaign.run import run_campaign
+from ftc_pin.campaign.run import plan_chunks, run_campaign
 from ftc_pin.campaign.source import RobotSource
 from ftc_pin.campaign.spec import CampaignSpec
 from ftc_pin.campaign.table import METRIC_COLUMNS
@@ -97,6 +97,28 @@ def test_batched_rows_are_byte_identical_to_each_sample_run_alone(reference, tmp
     """The table of 8-sample tasks equals, byte for byte, the one of one-sample tasks."""
     _, text, _ = reference
     result = run_campaign(_campaign(batch_size=1), tmp_path)
+    assert result.complete and (tmp_path / "runs.csv").read_text() == text
+
+
+@pytest.mark.parametrize("n, batch, workers", [(40, 8, 2), (40, 5, 2), (7, 8, 4), (1, 3, 2),
+                                                (100, 8, 1), (13, 1, 3), (0, 8, 2)])
+def test_chunks_cover_every_sample_once_and_shrink_to_one(n, batch, workers):
+    """plan_chunks: the chunks, joined, are the ids in order (each once); none is larger than
+    batch_size; sizes never grow; the last chunk is a single sample (no worker waits long for
+    another's task at the end)."""
+    ids = list(range(100, 100 + n))
+    chunks = plan_chunks(ids, batch, workers)
+    assert [i for c in chunks for i in c] == ids
+    sizes = [len(c) for c in chunks]
+    assert all(1 <= k <= batch for k in sizes)
+    assert sizes == sorted(sizes, reverse=True)
+    assert not ids or sizes[-1] == 1
+
+
+def test_local_pool_gives_the_in_process_table(reference, tmp_path):
+    """A campaign on the local pool (2 workers) writes, byte for byte, the in-process table."""
+    camp, text, _ = reference
+    result = run_campaign(camp, tmp_path, workers=2, plots=False)
     assert result.complete and (tmp_path / "runs.csv").read_text() == text
 
 

@@ -147,21 +147,60 @@ def test_cli_progress_gives_each_controller_its_bar():
             ["0", "25", "50", "75", "100"]
 
 
+POOL_PROBE = """
+import json, multiprocessing, os, sys, threading
 
-def _worker_state(campaign, chunk):
-    """Pool task: whether this worker started with the compiled loop already loaded."""
-    import sys
+from ftc_pin.campaign.executors import fork_is_safe, run_pool
+from ftc_pin.campaign.source import RobotSource, model_cache
 
+
+def probe(campaign, chunk):
     warm = sys.modules.get("ftc_pin.campaign.warm")
-    return [{"warm": bool(warm is not None and warm.WARM), "chunk": list(chunk)}]
+    return [{"ppid": os.getppid(), "model": ("robot", RobotSource("paper")) in model_cache(),
+             "warm": bool(warm is not None and warm.WARM), "chunk": list(chunk)}]
 
 
-def test_pool_workers_start_with_the_compiled_loop_loaded():
-    """The local pool forks its workers from a server that imported ftc_pin.campaign.warm (which
-    ran the compiled loop once): every worker has it in memory before its first task."""
-    from ftc_pin.campaign.executors import run_pool
+if __name__ == "__main__":
+    if sys.argv[1] == "thread":       # another thread: forking this process is not safe
+        threading.Thread(target=threading.Event().wait, daemon=True).start()
+    safe = fork_is_safe()
+    RobotSource("paper").load()
+    rows, at_start = [], []
+    errors = run_pool(probe, None, [[0], [1], [2]], rows.extend, workers=2, retries=0,
+                      started=lambda: at_start.append(len(multiprocessing.active_children())))
+    print(json.dumps({"safe": safe, "pid": os.getpid(), "errors": errors, "rows": rows,
+                      "at_start": at_start}))
+"""
 
-    rows: list = []
-    errors = run_pool(_worker_state, None, [[0], [1], [2]], rows.extend, workers=2, retries=0)
-    assert not errors and len(rows) == 3
-    assert all(r["warm"] for r in rows), rows
+
+def _pool_probe(tmp_path, mode: str) -> dict:
+    """Run POOL_PROBE (a script: forkserver workers re-import it) in a fresh interpreter."""
+    import json
+
+    script = tmp_path / "pool_probe.py"
+    script.write_text(POOL_PROBE)
+    proc = subprocess.run([sys.executable, str(script), mode], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert not report["errors"] and sorted(r["chunk"] for r in report["rows"]) == [[0], [1], [2]]
+    return report
+
+
+def test_a_single_threaded_caller_forks_workers_that_have_its_model(tmp_path):
+    """From a single-threaded process the pool's workers are its own forks (their parent is the
+    caller) and start with the arm's model the caller loaded; ``started`` runs once, when both
+    workers exist (the progress bar's thread comes after the fork)."""
+    report = _pool_probe(tmp_path, "main")
+    assert report["safe"] and report["at_start"] == [2]
+    assert all(r["ppid"] == report["pid"] and r["model"] for r in report["rows"]), report
+
+
+def test_a_threaded_caller_gets_workers_from_the_warm_fork_server(tmp_path):
+    """With another thread running (forking would copy its held locks), the workers come from the
+    fork server, which imported ftc_pin.campaign.warm (it ran the compiled loop once): their
+    parent is the server, not the caller, and the compiled loop is loaded before their first
+    task."""
+    report = _pool_probe(tmp_path, "thread")
+    assert not report["safe"] and report["at_start"] == [2]
+    assert all(r["ppid"] != report["pid"] and r["warm"] for r in report["rows"]), report

@@ -2,18 +2,25 @@
 
 A task is ``task(campaign, sample_ids) -> rows`` (module-level, so picklable);
 ``record(rows)`` is called in the calling process as each task finishes. No
-job queue of our own: ``concurrent.futures.ProcessPoolExecutor`` (processes forked from
-a server that preloaded the compiled loop, :mod:`ftc_pin.campaign.warm`) locally,
+job queue of our own: ``concurrent.futures.ProcessPoolExecutor`` locally,
 ``distributed`` on a cluster, whose scheduler re-runs the tasks of a worker that dies.
 :func:`check_run_options` fails before any run when an option needs a package that is
 missing or an address that is not one.
+
+The local pool's workers are forked from the calling process when that is safe
+(:func:`fork_is_safe`: Linux, and no thread but the calling main one), so they start with
+everything it has loaded — ftc_pin, Pinocchio, numba, the arm's model; otherwise from a fork
+server that preloaded the compiled loop (:mod:`ftc_pin.campaign.warm`).
 """
 
 from __future__ import annotations
 
 import functools
 import logging
+import sys
+import threading
 import time
+from typing import Callable
 
 from ftc_pin._progress import progress_bar
 from ftc_pin.campaign.table import CampaignError
@@ -70,12 +77,31 @@ def _parse_scheduler(address: str):
     return scheme, location
 
 
-def _pool_context(multiprocessing):
-    """Workers forked from a server that preloaded the compiled loop (:mod:`ftc_pin.campaign.warm`).
+def fork_is_safe() -> bool:
+    """True when this process may fork the pool's workers itself.
 
-    The fork server is a fresh single-threaded process (safe to fork, unlike this one), started
-    once; a platform without it gets spawned workers.
+    Forking copies one thread; a lock another thread held at that moment stays locked in the
+    child. So: Linux (macOS's system libraries are not fork-safe), called from the main thread,
+    and no other Python thread (a progress bar's monitor, a Dask client, a notebook kernel's
+    channels). Threads of C libraries are not counted: OpenBLAS stops its own at a fork
+    (``pthread_atfork``), and ftc_pin runs no numba parallel code.
     """
+    import multiprocessing
+
+    return (sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
+            and threading.current_thread() is threading.main_thread()
+            and threading.active_count() == 1)
+
+
+def _pool_context(multiprocessing):
+    """Workers forked from this process when :func:`fork_is_safe`; else from a fork server.
+
+    The fork server is a fresh single-threaded process (safe to fork, unlike this one) that
+    preloaded the compiled loop (:mod:`ftc_pin.campaign.warm`), started once; a platform
+    without it gets spawned workers.
+    """
+    if fork_is_safe():
+        return multiprocessing.get_context("fork")
     if "forkserver" not in multiprocessing.get_all_start_methods():
         return multiprocessing.get_context("spawn")
     ctx = multiprocessing.get_context("forkserver")
@@ -84,7 +110,10 @@ def _pool_context(multiprocessing):
 
 
 def prestart_pool() -> None:
-    """Start the local pool's fork server now, so its warm-up overlaps the caller's set-up."""
+    """Start the pool's fork server now, so its warm-up overlaps the caller's set-up.
+
+    Nothing is started when the pool will fork its workers from this process (:func:`fork_is_safe`).
+    """
     import multiprocessing
 
     ctx = _pool_context(multiprocessing)
@@ -94,8 +123,15 @@ def prestart_pool() -> None:
         forkserver.ensure_running()
 
 
-def run_pool(task, campaign, chunks, record, *, workers: int, retries: int) -> list:
-    """Local process pool; a broken pool (killed worker) is restarted ``retries`` times."""
+def run_pool(task, campaign, chunks, record, *, workers: int, retries: int,
+             started: Callable[[], None] | None = None) -> list:
+    """Local process pool; a broken pool (killed worker) is restarted ``retries`` times.
+
+    Tasks are queued in the order of ``chunks``; a free worker takes the next one.
+    ``started`` is called once, after the first pool's workers exist: whatever starts a
+    thread (a progress bar) belongs there, so that the workers can be forked from this
+    process (:func:`fork_is_safe`).
+    """
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
@@ -110,6 +146,9 @@ def run_pool(task, campaign, chunks, record, *, workers: int, retries: int) -> l
         pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx)
         try:
             futures = {pool.submit(task, campaign, chunk): chunk for chunk in todo}
+            if started is not None:     # the first submit forked (or asked for) every worker
+                started()
+                started = None
             for fut in as_completed(futures):
                 chunk = futures[fut]
                 try:
@@ -185,4 +224,5 @@ def run_dask(task, campaign, chunks, record, *, scheduler=None, client=None,
     return errors
 
 
-__all__ = ["ProgressBar", "SCHEDULER_CONNECT_TIMEOUT", "check_run_options", "run_dask", "run_pool"]
+__all__ = ["ProgressBar", "SCHEDULER_CONNECT_TIMEOUT", "check_run_options", "fork_is_safe",
+           "prestart_pool", "run_dask", "run_pool"]

@@ -32,6 +32,31 @@ def run_chunk(campaign: Campaign, sample_ids: Sequence[int]) -> list[dict]:
     return campaign.run_samples(list(sample_ids))
 
 
+def plan_chunks(sample_ids: Sequence[int], batch_size: int, workers: int) -> list[list[int]]:
+    """Split ``sample_ids`` into tasks of at most ``batch_size`` samples that shrink at the end.
+
+    Each task takes ``ceil(remaining / (2 * workers))`` samples, capped at ``batch_size``
+    (guided scheduling): full tasks while much remains, then smaller ones, the last of a
+    single sample, so that when the samples run out no worker waits for another's long task
+    (with equal tasks of 5 paper-arm samples, one worker idled up to a second at the end).
+    Every id appears once, in order.
+
+    Args:
+        sample_ids: the samples to run, in order.
+        batch_size: the most samples in one task (>= 1).
+        workers: how many workers take tasks (>= 1).
+    """
+    ids = list(sample_ids)
+    per = 2 * max(1, int(workers))
+    chunks: list[list[int]] = []
+    i = 0
+    while i < len(ids):
+        size = min(int(batch_size), -(-(len(ids) - i) // per))
+        chunks.append(ids[i:i + size])
+        i += size
+    return chunks
+
+
 @dataclass
 class CampaignResult:
     """What :func:`run_campaign` did.
@@ -72,8 +97,10 @@ def run_campaign(campaign: Campaign, out_dir, *, workers: int = 1, scheduler: st
     Executors: ``scheduler`` ("tcp://HOST:PORT") or ``client`` (a
     ``distributed.Client``, e.g. on a ``LocalCluster``): tasks on the Dask
     cluster, whose scheduler re-runs the tasks of a worker that dies; else
-    ``workers`` > 1: a local process pool (spawned processes, one batch per
-    task); else this process.
+    ``workers`` > 1: a local process pool (workers forked from this process or from
+    a warm fork server, :mod:`~ftc_pin.campaign.executors`); else this process.
+    The samples to run go out as tasks of at most ``campaign.batch_size`` samples,
+    smaller towards the end (:func:`plan_chunks`).
 
     Writes ``DIR/campaign.json`` (the description and its fingerprint),
     ``DIR/runs.csv`` (appended as tasks finish; rewritten sorted at the end),
@@ -105,7 +132,7 @@ def run_campaign(campaign: Campaign, out_dir, *, workers: int = 1, scheduler: st
     """
     check_run_options(parquet=parquet, scheduler=scheduler if client is None else None)
     if workers > 1 and scheduler is None and client is None:
-        prestart_pool()         # the workers' fork server warms up while this sets up
+        prestart_pool()         # a fork server (if one is needed) warms up while this sets up
     start = time.perf_counter()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -129,14 +156,17 @@ def run_campaign(campaign: Campaign, out_dir, *, workers: int = 1, scheduler: st
                         campaign.runs - len(pending), len(pending))
     if not table.is_file() or table.stat().st_size == 0:
         write_rows(table, columns, [], header=True)
-    chunks = [pending[i:i + campaign.batch_size]
-              for i in range(0, len(pending), campaign.batch_size)]
+    local_pool = workers > 1 and scheduler is None and client is None
+    chunks = plan_chunks(pending, campaign.batch_size, workers if local_pool else 1)
     total_runs = len(pending) * len(campaign.controllers)
     bar = None
-    if progress is True:
-        bar = ProgressBar(total_runs)
     new_rows: list = []
     errors: list = []
+
+    def start_progress():   # after the pool's workers are forked: tqdm starts a thread
+        nonlocal bar
+        if progress is True:
+            bar = ProgressBar(total_runs)
 
     def record(rows):
         fresh = [r for r in rows if (r["sample"], r["controller"]) not in have]
@@ -151,16 +181,17 @@ def run_campaign(campaign: Campaign, out_dir, *, workers: int = 1, scheduler: st
         if on_chunk is not None:
             on_chunk(rows)
 
-    if chunks:
-        if scheduler is not None or client is not None:
-            errors = run_dask(run_chunk, campaign, chunks, record, scheduler=scheduler,
-                              client=client, retries=retries)
-        elif workers > 1:
-            errors = run_pool(run_chunk, campaign, chunks, record, workers=workers,
-                              retries=retries)
-        else:
-            for chunk in chunks:
-                record(run_chunk(campaign, chunk))
+    if chunks and local_pool:
+        errors = run_pool(run_chunk, campaign, chunks, record, workers=workers,
+                          retries=retries, started=start_progress)
+    elif chunks and (scheduler is not None or client is not None):
+        start_progress()
+        errors = run_dask(run_chunk, campaign, chunks, record, scheduler=scheduler,
+                          client=client, retries=retries)
+    else:
+        start_progress()
+        for chunk in chunks:
+            record(run_chunk(campaign, chunk))
     if bar is not None:
         bar.close()
     rows = sorted(_unique(done_rows + new_rows), key=_sort_key(campaign))

@@ -115,7 +115,7 @@ def cmd_campaign(args) -> int:
     if args.workers > 1 and args.scheduler is None:
         from ftc_pin.campaign.executors import prestart_pool
 
-        prestart_pool()         # the workers' fork server warms up while the arm loads
+        prestart_pool()         # a fork server (if the pool needs one) warms up while the arm loads
     source, model, scenario, gains = arm_from_args(args)
     check_run_memory(scenario, model, runs_held=args.workers)
     spec_kw: dict[str, Any] = {}
@@ -144,7 +144,7 @@ def cmd_campaign(args) -> int:
                           progress=not args.quiet, parquet=args.parquet, plots=not args.no_plots)
     print(summary_text(result.rows, campaign.controllers))
     print(fault_summary_text(result.rows, campaign.controllers))
-    print(f"{result.new_runs} runs in {result.wall_time:.1f} s "
+    print(f"{result.new_runs} runs in {result.wall_time:.2f} s "
           f"({result.runs_per_second():.2f} runs/s); table: {result.table}")
     if not result.complete:
         for line in result.errors:
@@ -172,7 +172,8 @@ def register(sub) -> None:
                    default=list(CONTROLLER_KINDS), help="controllers run on every sample "
                                                         "(default all three)")
     p.add_argument("--batch-size", type=positive_int, default=8, metavar="B",
-                   help="samples per task sent to a worker (default 8)")
+                   help="at most B samples per task sent to a worker (default 8; the last "
+                        "tasks are smaller, so that no worker waits long for another)")
     p.add_argument("--fault-kinds", nargs="+", choices=CAMPAIGN_FAULT_KINDS, default=None,
                    help="fault kinds sampled (default all)")
     p.add_argument("--fault-joints", choices=("one", "all", "mixed"), default="mixed",
