@@ -239,3 +239,54 @@ def test_cli_campaign_writes_the_table_and_resumes(tmp_path, capsys):
         assert (tmp_path / name).is_file()
     assert main(argv) == 0
     assert "0 runs in" in capsys.readouterr().out
+
+
+PLANT_PROBE = """
+import json, sys
+
+import numpy as np
+
+mass, mode = float(sys.argv[1]), sys.argv[2]
+if mode == "no-yourdfpy":
+    sys.modules["yourdfpy"] = None          # import yourdfpy -> ImportError
+from ftc_pin.campaign.source import RobotSource
+
+plant = RobotSource("paper").plant(mass)
+q, v = np.array([0.3, -0.7]), np.array([0.5, 1.1])
+print(json.dumps({"M": plant.mass_matrix(q).tolist(), "C": plant.coriolis_matrix(q, v).tolist(),
+                  "g": plant.gravity(q).tolist(), "mass": plant.total_mass,
+                  "yourdfpy": sys.modules.get("yourdfpy") is not None}))
+"""
+
+
+def test_a_payload_plant_is_edited_once_then_read_from_the_cache(tmp_path):
+    """The first plant with a payload edits the URDF (yourdfpy) into the cache folder; another
+    process, where yourdfpy cannot even be imported, gets the same plant from that file (equal
+    M, C, g bit for bit, as JSON's shortest repr of each float)."""
+    import json
+    import subprocess
+    import sys
+    import time
+
+    from ftc_pin.model.native_kernel import cache_dir
+
+    mass = 1.0 + (time.time_ns() % 10**9) * 1e-12        # a mass no earlier run has cached
+    before = set((cache_dir() / "payload").glob("*.urdf"))
+    script = tmp_path / "plant_probe.py"
+    script.write_text(PLANT_PROBE)
+
+    def plant(mode):
+        proc = subprocess.run([sys.executable, str(script), repr(mass), mode],
+                              capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 0, proc.stderr
+        return json.loads(proc.stdout.strip().splitlines()[-1])
+
+    first = plant("edit")
+    (new,) = set((cache_dir() / "payload").glob("*.urdf")) - before
+    try:
+        second = plant("no-yourdfpy")
+        assert first.pop("yourdfpy") and not second.pop("yourdfpy")
+        arm = RobotSource("paper").load().total_mass
+        assert first == second and first["mass"] == pytest.approx(arm + mass)
+    finally:
+        new.unlink()
