@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from ftc_pin.campaign import Campaign, CampaignError, read_table
-from ftc_pin.campaign.run import run_campaign
+from ftc_pin.campaign.run import plan_chunks, run_campaign
 from ftc_pin.campaign.source import RobotSource
 from ftc_pin.campaign.spec import CampaignSpec
 from ftc_pin.campaign.table import METRIC_COLUMNS
@@ -97,6 +97,28 @@ def test_batched_rows_are_byte_identical_to_each_sample_run_alone(reference, tmp
     """The table of 8-sample tasks equals, byte for byte, the one of one-sample tasks."""
     _, text, _ = reference
     result = run_campaign(_campaign(batch_size=1), tmp_path)
+    assert result.complete and (tmp_path / "runs.csv").read_text() == text
+
+
+@pytest.mark.parametrize("n, batch, workers", [(40, 8, 2), (40, 5, 2), (7, 8, 4), (1, 3, 2),
+                                                (100, 8, 1), (13, 1, 3), (0, 8, 2)])
+def test_chunks_cover_every_sample_once_and_shrink_to_one(n, batch, workers):
+    """plan_chunks: the chunks, joined, are the ids in order (each once); none is larger than
+    batch_size; sizes never grow; the last chunk is a single sample (no worker waits long for
+    another's task at the end)."""
+    ids = list(range(100, 100 + n))
+    chunks = plan_chunks(ids, batch, workers)
+    assert [i for c in chunks for i in c] == ids
+    sizes = [len(c) for c in chunks]
+    assert all(1 <= k <= batch for k in sizes)
+    assert sizes == sorted(sizes, reverse=True)
+    assert not ids or sizes[-1] == 1
+
+
+def test_local_pool_gives_the_in_process_table(reference, tmp_path):
+    """A campaign on the local pool (2 workers) writes, byte for byte, the in-process table."""
+    camp, text, _ = reference
+    result = run_campaign(camp, tmp_path, workers=2, plots=False)
     assert result.complete and (tmp_path / "runs.csv").read_text() == text
 
 
@@ -217,3 +239,54 @@ def test_cli_campaign_writes_the_table_and_resumes(tmp_path, capsys):
         assert (tmp_path / name).is_file()
     assert main(argv) == 0
     assert "0 runs in" in capsys.readouterr().out
+
+
+PLANT_PROBE = """
+import json, sys
+
+import numpy as np
+
+mass, mode = float(sys.argv[1]), sys.argv[2]
+if mode == "no-yourdfpy":
+    sys.modules["yourdfpy"] = None          # import yourdfpy -> ImportError
+from ftc_pin.campaign.source import RobotSource
+
+plant = RobotSource("paper").plant(mass)
+q, v = np.array([0.3, -0.7]), np.array([0.5, 1.1])
+print(json.dumps({"M": plant.mass_matrix(q).tolist(), "C": plant.coriolis_matrix(q, v).tolist(),
+                  "g": plant.gravity(q).tolist(), "mass": plant.total_mass,
+                  "yourdfpy": sys.modules.get("yourdfpy") is not None}))
+"""
+
+
+def test_a_payload_plant_is_edited_once_then_read_from_the_cache(tmp_path):
+    """The first plant with a payload edits the URDF (yourdfpy) into the cache folder; another
+    process, where yourdfpy cannot even be imported, gets the same plant from that file (equal
+    M, C, g bit for bit, as JSON's shortest repr of each float)."""
+    import json
+    import subprocess
+    import sys
+    import time
+
+    from ftc_pin.model.native_kernel import cache_dir
+
+    mass = 1.0 + (time.time_ns() % 10**9) * 1e-12        # a mass no earlier run has cached
+    before = set((cache_dir() / "payload").glob("*.urdf"))
+    script = tmp_path / "plant_probe.py"
+    script.write_text(PLANT_PROBE)
+
+    def plant(mode):
+        proc = subprocess.run([sys.executable, str(script), repr(mass), mode],
+                              capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 0, proc.stderr
+        return json.loads(proc.stdout.strip().splitlines()[-1])
+
+    first = plant("edit")
+    (new,) = set((cache_dir() / "payload").glob("*.urdf")) - before
+    try:
+        second = plant("no-yourdfpy")
+        assert first.pop("yourdfpy") and not second.pop("yourdfpy")
+        arm = RobotSource("paper").load().total_mass
+        assert first == second and first["mass"] == pytest.approx(arm + mass)
+    finally:
+        new.unlink()
