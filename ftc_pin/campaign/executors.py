@@ -177,12 +177,13 @@ def run_pool(task, campaign, chunks, record, *, workers: int, retries: int,
 
 
 def run_dask(task, campaign, chunks, record, *, scheduler=None, client=None,
-             retries: int = 1) -> list:
+             retries: int = 1, started: Callable[[], None] | None = None) -> list:
     """Tasks on a Dask cluster; a task that fails is re-run up to ``retries`` times.
 
     The scheduler also reschedules the tasks of a worker that dies (up to its
     ``distributed.scheduler.allowed-failures``). An unreachable ``scheduler``
-    fails within :data:`SCHEDULER_CONNECT_TIMEOUT` seconds.
+    fails within :data:`SCHEDULER_CONNECT_TIMEOUT` seconds, before ``started`` (a progress
+    bar) is called: the error is the only line.
 
     Raises:
         CampaignError: the address is malformed, or no scheduler answers there.
@@ -201,6 +202,8 @@ def run_dask(task, campaign, chunks, record, *, scheduler=None, client=None,
                 "host and port.") from None
     from distributed import as_completed
 
+    if started is not None:
+        started()
     errors: list = []
     try:
         fp = campaign.fingerprint()[:10]

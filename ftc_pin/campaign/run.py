@@ -185,9 +185,8 @@ def run_campaign(campaign: Campaign, out_dir, *, workers: int = 1, scheduler: st
         errors = run_pool(run_chunk, campaign, chunks, record, workers=workers,
                           retries=retries, started=start_progress)
     elif chunks and (scheduler is not None or client is not None):
-        start_progress()
         errors = run_dask(run_chunk, campaign, chunks, record, scheduler=scheduler,
-                          client=client, retries=retries)
+                          client=client, retries=retries, started=start_progress)
     else:
         start_progress()
         for chunk in chunks:
