@@ -92,3 +92,14 @@ def test_cli_study_writes_its_folders(tmp_path, capsys):
     summary = json.loads((ordering / "summary.json").read_text())
     assert summary["command"].startswith("ftc-pin study ordering --samples=2")
     assert "Wilson" in (ordering / "README.md").read_text()
+
+
+def test_ordering_study_refuses_zero_variant_samples():
+    """variant_samples = 0 is refused (it used to run one variant set silently)."""
+    import pytest
+
+    from ftc_pin.campaign.ordering import ordering_study
+    from ftc_pin.exceptions import InvalidParameter
+
+    with pytest.raises(InvalidParameter, match="variant_samples must be >= 1"):
+        ordering_study(2, variant_samples=0)

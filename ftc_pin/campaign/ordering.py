@@ -142,12 +142,16 @@ def ordering_study(samples: int = 500, *, seed: int = 0, factor: float = 3.0, wo
     if unknown or int(samples) < 1:
         raise InvalidParameter(f"variants must be among {list(VARIANTS)} (got unknown {unknown}) "
                                f"and samples >= 1 (got {samples}).")
+    if variant_samples is not None and int(variant_samples) < 1:
+        raise InvalidParameter(f"variant_samples must be >= 1 (got {variant_samples}): it is how "
+                               "many gain sets also run on the scenarios with a stage removed; "
+                               "pass variants=('paper',) to run none.")
     scenario = paper_scenario() if scenario is None else scenario
     space = sample_space(base, factor)
     xs = draw(samples, seed, space)
     gains = gains_at(base, space, xs)
     start = time.perf_counter()
-    m = len(gains) if variant_samples is None else max(1, min(int(variant_samples), len(gains)))
+    m = len(gains) if variant_samples is None else min(int(variant_samples), len(gains))
     per_variant = {}
     with Evaluator(workers) as ev:
         for j, name in enumerate(variants):

@@ -57,7 +57,11 @@ def cmd_ordering(args) -> int:
     from ftc_pin.campaign.executors import ProgressBar
     from ftc_pin.campaign.ordering import VARIANTS, ordering_study
     from ftc_pin.campaign.study_report import write_ordering
+    from ftc_pin.exceptions import InvalidParameter
 
+    if args.samples < 1 or args.variant_samples < 1:    # before any work or output
+        raise InvalidParameter(f"--samples and --variant-samples must be >= 1 (got "
+                               f"{args.samples} and {args.variant_samples}).")
     m = min(args.variant_samples, args.samples)
     total = args.samples + m * (len(VARIANTS) - 1)
     print(f"ordering study: {args.samples} gain sets (×[1/{args.factor:g}, {args.factor:g}] "
