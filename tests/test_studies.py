@@ -96,9 +96,6 @@ def test_cli_study_writes_its_folders(tmp_path, capsys):
 
 def test_ordering_study_refuses_zero_variant_samples():
     """variant_samples = 0 is refused (it used to run one variant set silently)."""
-    import pytest
-
-    from ftc_pin.campaign.ordering import ordering_study
     from ftc_pin.exceptions import InvalidParameter
 
     with pytest.raises(InvalidParameter, match="variant_samples must be >= 1"):
