@@ -9,7 +9,8 @@ at 1 ms with ODE3, it measures
 
 * ``alone``: the median wall time t1 of one compiled ``simulate()`` of FTBCESO on the
   campaign's base scenario, in this process (after a warm-up run, so compilation is not
-  counted);
+  counted), ``--alone`` runs before and as many after the campaign (the VM's speed drifts by
+  ±15 % within minutes; both medians are printed);
 * ``campaign``: the user's command itself, ``ftc-pin campaign ARM --runs N --workers W
   --controllers ftbceso --no-plots --quiet``, in a fresh interpreter: every default (the
   chunking, the pool's start) is the one a user gets. Its rate r is the runs over the time the
@@ -86,14 +87,18 @@ def bench(name: str, *, runs: int, workers: int, repeats: int) -> dict:
     out = tempfile.mkdtemp(prefix="ftc_pin_bench_campaign_")
     try:
         argv = campaign_argv(name, runs=runs, workers=workers, out=str(Path(out) / "c"))
-        times = alone(argv, repeats)
+        before = alone(argv, repeats)
         n, wall, process = campaign(argv)
+        after = alone(argv, repeats)     # this VM drifts: the ideal brackets the campaign
     finally:
         shutil.rmtree(out, ignore_errors=True)
+    times = before + after
     t1 = statistics.median(times)
     rate = n / wall
     ideal = workers / t1
-    return {"arm": name, "alone_s": t1, "alone_all_s": times, "campaign_runs": n,
+    return {"arm": name, "alone_s": t1, "alone_all_s": times,
+            "alone_before_s": statistics.median(before), "alone_after_s": statistics.median(after),
+            "campaign_runs": n,
             "campaign_wall_s": wall, "campaign_process_s": process, "campaign_runs_per_s": rate,
             "ideal_runs_per_s": ideal, "efficiency": rate / ideal, "workers": workers}
 
@@ -112,7 +117,9 @@ def main(argv=None) -> int:
     for name in args.arms:
         r = bench(name, runs=args.runs, workers=args.workers, repeats=args.alone)
         results.append(r)
-        print(f"{name:8s} one compiled run {r['alone_s']:.3f} s (median of {args.alone}); "
+        print(f"{name:8s} one compiled run {r['alone_s']:.3f} s (median of {args.alone} before "
+              f"and {args.alone} after the campaign: {r['alone_before_s']:.3f} / "
+              f"{r['alone_after_s']:.3f} s); "
               f"campaign {r['campaign_runs']} runs in {r['campaign_wall_s']:.2f} s "
               f"(process {r['campaign_process_s']:.1f} s) = {r['campaign_runs_per_s']:.2f} runs/s; "
               f"ideal {r['ideal_runs_per_s']:.2f} runs/s; efficiency {r['efficiency']:.2f}",
