@@ -8,6 +8,7 @@ import logging
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -204,3 +205,49 @@ def test_a_threaded_caller_gets_workers_from_the_warm_fork_server(tmp_path):
     report = _pool_probe(tmp_path, "thread")
     assert not report["safe"] and report["at_start"] == [2]
     assert all(r["ppid"] != report["pid"] and r["warm"] for r in report["rows"]), report
+
+
+def _children(pid: int) -> set[int]:
+    """Direct child processes of ``pid`` (Linux /proc)."""
+    kids: set[int] = set()
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        try:
+            kids |= {int(x) for x in (task / "children").read_text().split()}
+        except OSError:
+            pass
+    return kids
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def test_workers_end_when_the_campaign_process_is_killed(tmp_path):
+    """SIGTERM to a running `ftc-pin campaign --workers 2`: its worker processes end too (they
+    used to keep running and then wait forever, holding the terminal's output open)."""
+    import signal
+
+    proc = subprocess.Popen([sys.executable, "-m", "ftc_pin", "campaign", "--paper", "--runs", "40",
+                             "--workers", "2", "--controllers", "ftbceso", "--no-plots", "-q",
+                             "--out", str(tmp_path / "c")],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60
+        workers: set[int] = set()
+        while time.monotonic() < deadline and len(workers) < 2:
+            workers = {k for k in _children(proc.pid) if _alive(k)}
+            time.sleep(0.2)
+        assert len(workers) >= 2, "the campaign never started its workers"
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=30)
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline and any(_alive(w) for w in workers):
+            time.sleep(0.2)
+        assert not any(_alive(w) for w in workers), "workers outlived the killed campaign"
+    finally:
+        if proc.poll() is None:
+            proc.kill()

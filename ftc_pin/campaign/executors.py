@@ -123,6 +123,25 @@ def prestart_pool() -> None:
         forkserver.ensure_running()
 
 
+def _die_with_parent() -> None:
+    """Worker initializer: on Linux, SIGTERM this worker when its parent process dies.
+
+    Without it a campaign whose process was killed (SIGTERM, not Ctrl-C) left its workers
+    running and then waiting forever, holding the terminal's output open.
+    """
+    import ctypes
+    import signal
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGTERM), 0, 0, 0)        # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):                       # not glibc/musl: keep the default
+        return
+
+
 def run_pool(task, campaign, chunks, record, *, workers: int, retries: int,
              started: Callable[[], None] | None = None) -> list:
     """Local process pool; a broken pool (killed worker) is restarted ``retries`` times.
@@ -143,7 +162,8 @@ def run_pool(task, campaign, chunks, record, *, workers: int, retries: int,
     while todo:
         failed = []
         broken = False
-        pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx)
+        pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx,
+                                   initializer=_die_with_parent)
         try:
             futures = {pool.submit(task, campaign, chunk): chunk for chunk in todo}
             if started is not None:     # the first submit forked (or asked for) every worker
