@@ -185,6 +185,12 @@ class Funnel:
 
 
 @njit(cache=True)
+def _excess(params, mu0, t0, t):
+    """(μ0 − μ∞) e^{−κf (t − t0)}: a funnel (21) started at t0 with width μ0, less μ∞ [rad]."""
+    return (mu0 - params[1]) * math.exp(-params[2] * (t - t0))
+
+
+@njit(cache=True)
 def funnel_mu(params, state, t, mu):
     """μ, μ̇, μ̈ at t of the run-time funnel (21), per joint, into mu (3, nv) (module docstring).
 
@@ -197,7 +203,7 @@ def funnel_mu(params, state, t, mu):
     """
     decay = params[2]
     for i in range(state.shape[1]):
-        a = (state[0, i] - params[1]) * math.exp(-decay * (t - state[1, i]))
+        a = _excess(params, state[0, i], state[1, i], t)
         mu[0, i] = a + params[1]
         mu[1, i] = -decay * a
         mu[2, i] = decay ** 2 * a
@@ -249,7 +255,7 @@ def funnel_check(params, state, t, e1, s1, s2, inside, mu):
             state[2, i] = 1.0
             events |= FUNNEL_EXIT
         elif state[2, i] > 0.5:        # recovering: back on the nominal funnel?
-            nominal = (params[0] - params[1]) * math.exp(-params[2] * t) + params[1]
+            nominal = _excess(params, params[0], 0.0, t) + params[1]
             if margin * n_i <= nominal:
                 state[0, i] = params[0]
                 state[1, i] = 0.0

@@ -47,12 +47,12 @@ failures; each is on by default and can be switched off alone
   on the paper arm, and the last radian of a recovery crawled for seconds (issue 15's 0.2 s
   hard-over: back in the nominal funnel 2.4 s after the fault, 1.1 s with λd). And near the
   funnel's end H e_z is a stiffness of ≈ 900 N·m/rad on the paper arm against
-  K20 = 1.98 N·m·s/rad of damping, so the e–e2 loop is
-  lightly damped (ζ ≈ 0.13); with an ESO of comparable bandwidth (ω = 23.3 rad/s) a loss of
-  effectiveness α ≈ 0.2–0.6 (input gain 1/α below the model's) made BCESO and FTBCESO
-  oscillate and leave the funnel again and again where BC held the joint to 0.02 rad. With
-  λd the same runs end 10–100× below BC. This is the one mechanism that acts in the paper's
-  own scenario: Table 3 changes (REPORT.md states both modes).
+  K20 = 1.98 N·m·s/rad of damping, so the e–e2 loop is lightly damped (ζ ≈ 0.13); with an
+  ESO of comparable bandwidth (ω = 23.3 rad/s) a loss of effectiveness α ≈ 0.2–0.6 (input
+  gain 1/α below the model's) made BCESO and FTBCESO oscillate and leave the funnel again
+  and again where BC held the joint to 0.02 rad. With λd the same runs end 10–100× below
+  BC. This is the one mechanism that acts in the paper's own scenario: Table 3 changes
+  (REPORT.md states both modes).
 * **reset_observer_on_exit** — while the error is outside the funnel the loop is outside
   the conditions of Lemma 3 and Theorem 2 (bounded estimation error): after a float or a
   hard-over the ESO has learnt "disturbance ≈ command" and, once the actuator responds
@@ -80,6 +80,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from ftc_pin._validation import number
 from ftc_pin.exceptions import InvalidParameter, InvalidType
 
 
@@ -118,26 +119,21 @@ class Recovery:
         if not math.isfinite(margin) or margin <= 1.0:
             raise InvalidParameter(f"Recovery.reset_margin must be a number > 1, got {margin!r}.")
         object.__setattr__(self, "reset_margin", float(margin))
-        lam = self.damping
-        if isinstance(lam, bool) or not isinstance(lam, (int, float)) or not (
-                math.isfinite(lam) and lam >= 0.0):
-            raise InvalidParameter(f"Recovery.damping must be a number >= 0 [rad/s], got {lam!r}.")
-        object.__setattr__(self, "damping", float(lam))
+        object.__setattr__(self, "damping",
+                           number("Recovery.damping", self.damping, low=0.0, unit="rad/s"))
 
     @classmethod
     def strict(cls) -> "Recovery":
         """The paper's literal law: every mechanism off."""
         return cls(consistent_exit=False, saturate_command=False, funnel_reset=False,
-                   damping=0.0,
-                   reset_observer_on_exit=False,
-                   reset_diverged_observer=False)
+                   damping=0.0, reset_observer_on_exit=False, reset_diverged_observer=False)
 
     @property
     def is_strict(self) -> bool:
         """True when every mechanism is off."""
         return not (self.consistent_exit or self.saturate_command or self.funnel_reset
-                    or self.damping > 0
-                    or self.reset_observer_on_exit or self.reset_diverged_observer)
+                    or self.damping > 0 or self.reset_observer_on_exit
+                    or self.reset_diverged_observer)
 
     def as_dict(self) -> dict:
         """JSON-friendly view."""
