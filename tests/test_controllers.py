@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from law_probes import alpha1_dot_by_differences, xd
 
 import ftc_pin
 from ftc_pin.control.controllers import BacksteppingGains, GainSet
@@ -58,23 +59,12 @@ def test_alpha1_dot_matches_finite_difference(kind, two_link_closed_form):
     c = GAINS.controller(kind, arm)
     f = GAINS.funnel
 
-    def xd(t):
-        return np.array([0.5 * np.sin(t), 0.4 * np.cos(t)])
-
-    def ref(t):
-        return ReferenceSample(xd(t), np.array([0.5 * np.cos(t), -0.4 * np.sin(t)]),
-                               np.array([-0.5 * np.sin(t), -0.4 * np.cos(t)]))
-
     def q(t):  # error crosses zero at t = 1 (z changes sign there)
         return xd(t) + 0.5 * f.mu(t) * np.array([np.tanh(3 * (t - 1.0)), np.sin(2 * t)])
 
-    h = 1e-6
     for t in (0.3, 0.999, 1.0, 1.0005, 2.0):
-        v = (q(t + h) - q(t - h)) / (2 * h)
-        out = c.control(t, q(t), v, xd(t), ref(t), np.zeros(2))
-        ap = c.control(t + h, q(t + h), v, xd(t + h), ref(t + h), np.zeros(2)).alpha1
-        am = c.control(t - h, q(t - h), v, xd(t - h), ref(t - h), np.zeros(2)).alpha1
-        np.testing.assert_allclose(out.alpha1_dot, (ap - am) / (2 * h), rtol=1e-5, atol=1e-5)
+        out, fd = alpha1_dot_by_differences(c, q, t)
+        np.testing.assert_allclose(out.alpha1_dot, fd, rtol=1e-5, atol=1e-5)
 
 
 def test_alpha1_is_the_virtual_control_of_32(two_link_closed_form):

@@ -18,12 +18,12 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from law_probes import alpha1_dot_by_differences, xd
 
 import ftc_pin
 from ftc_pin.control.controllers import GainSet
 from ftc_pin.control.funnel import FUNNEL_EXIT, FUNNEL_RESTORED, Funnel, funnel_check, funnel_mu
 from ftc_pin.control.recovery import Recovery
-from ftc_pin.control.reference import ReferenceSample
 from ftc_pin.experiments.paper import PAPER_GAINS
 from ftc_pin.plant.actuators import FloatFault, HardOver
 from ftc_pin.sim.fault_metrics import recovery_time
@@ -124,15 +124,24 @@ def test_monitor_observer_reset_keeps_bc_running(arm):
     assert kept.t[-1] == pytest.approx(30.0)
 
 
-def test_permanent_float_completes_with_bounded_commands():
-    """A joint that floats for good: the run ends, |u| ≤ u_m, no NaN, the other joints track."""
-    ur5 = ftc_pin.RobotModel.from_example("ur5", load_visuals=False)
+@pytest.fixture(scope="module")
+def ur5():
+    return ftc_pin.RobotModel.from_example("ur5", load_visuals=False)
+
+
+def _floating_wrist(ur5, *, duration: float, onset: float):
+    """(scenario, FTBCESO result): UR5's default scenario, wrist 3 floating for good from onset."""
     from ftc_pin.experiments.arms import default_gains, default_scenario
 
-    base = default_scenario(ur5, duration=20.0)
-    sc = replace(base, faults=base.faults + (FloatFault(onset=8.0, joints=("wrist_3_joint",)),))
-    result = simulate(default_gains(ur5, base).controller("ftbceso", ur5), sc,
-                      on_divergence="record")
+    base = default_scenario(ur5, duration=duration)
+    sc = replace(base, faults=base.faults + (FloatFault(onset=onset, joints=("wrist_3_joint",)),))
+    return sc, simulate(default_gains(ur5, base).controller("ftbceso", ur5), sc,
+                        on_divergence="record")
+
+
+def test_permanent_float_completes_with_bounded_commands(ur5):
+    """A joint that floats for good: the run ends, |u| ≤ u_m, no NaN, the other joints track."""
+    sc, result = _floating_wrist(ur5, duration=20.0, onset=8.0)
     assert result.divergence is None
     limits = sc.saturation.resolve(ur5)
     assert np.all(np.isfinite(result.u)) and np.all(np.abs(result.u) <= limits)
@@ -168,24 +177,11 @@ def test_alpha1_dot_outside_the_funnel(consistent, two_link_closed_form):
     c = GAINS.controller("ftbceso", arm, recovery=recovery)
     f = GAINS.funnel
 
-    def xd(t):
-        return np.array([0.5 * np.sin(t), 0.4 * np.cos(t)])
-
-    def ref(t):
-        return ReferenceSample(xd(t), np.array([0.5 * np.cos(t), -0.4 * np.sin(t)]),
-                               np.array([-0.5 * np.sin(t), -0.4 * np.cos(t)]))
-
     def q(t):   # joint 1 above its bound, joint 2 below it, both moving
         return xd(t) + f.mu(t) * np.array([1.5, -1.3]) + np.array([0.2, -0.1]) * t
 
-    h = 1e-6
-    t = 1.3
-    v = (q(t + h) - q(t - h)) / (2 * h)
-    out = c.control(t, q(t), v, xd(t), ref(t), np.zeros(2))
+    out, fd = alpha1_dot_by_differences(c, q, 1.3)
     assert not out.inside.any()
-    ap = c.control(t + h, q(t + h), v, xd(t + h), ref(t + h), np.zeros(2)).alpha1
-    am = c.control(t - h, q(t - h), v, xd(t - h), ref(t - h), np.zeros(2)).alpha1
-    fd = (ap - am) / (2 * h)
     if consistent:
         np.testing.assert_allclose(out.alpha1_dot, fd, rtol=1e-5, atol=1e-5)
     else:
@@ -225,7 +221,8 @@ def test_no_reset_when_switched_off():
 
 
 @pytest.mark.parametrize("kwargs", [dict(reset_margin=1.0), dict(reset_margin=float("nan")),
-                                    dict(funnel_reset="yes"), dict(reset_margin=True)])
+                                    dict(funnel_reset="yes"), dict(reset_margin=True),
+                                    dict(damping=-1.0), dict(damping="10")])
 def test_bad_recovery_settings_raise(kwargs):
     """A margin ≤ 1, NaN, or a non-bool switch is an InvalidParameter naming the field."""
     with pytest.raises(ftc_pin.InvalidParameter, match="Recovery"):
@@ -254,16 +251,11 @@ def test_a_diverged_controller_is_a_result_of_the_paper_run(arm):
     assert all(m.ise == np.inf for m in table3(results, scenario.metrics_window).values())
 
 
-def test_simulate_table_names_a_lost_joint():
+def test_simulate_table_names_a_lost_joint(ur5):
     """A permanently floating joint is named as lost in the CLI's summary (metrics.json, table)."""
     from ftc_pin.experiments.arm_runs import controller_summary, summary_table
-    from ftc_pin.experiments.arms import default_gains, default_scenario
 
-    ur5 = ftc_pin.RobotModel.from_example("ur5", load_visuals=False)
-    base = default_scenario(ur5, duration=12.0)
-    sc = replace(base, faults=base.faults + (FloatFault(onset=6.0, joints=("wrist_3_joint",)),))
-    result = simulate(default_gains(ur5, base).controller("ftbceso", ur5), sc,
-                      on_divergence="record")
+    sc, result = _floating_wrist(ur5, duration=12.0, onset=6.0)
     entry = controller_summary(result, sc)
     assert entry["status"] == "ok" and entry["lost_joints"] == ["wrist_3_joint"]
     table = summary_table({"robot": "ur5", "joint_names": ur5.joint_names, "end_effector": "ee",
