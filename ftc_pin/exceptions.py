@@ -214,14 +214,15 @@ class SimulationDiverged(FtcPinError):
 
     exit_code = EXIT_RUN_FAILED
 
-    def __init__(self, time: float, joint: str, quantity: str, last_state: dict):
+    def __init__(self, time: float, joint: str, quantity: str, last_state: dict,
+                 problem: str = "is not finite"):
         self.time = time
         self.joint = joint
         self.quantity = quantity
         self.last_state = last_state
         super().__init__(
             f"Simulation diverged at t = {time:.6g} s: {quantity} of joint "
-            f"'{joint}' is not finite. Last finite state: "
+            f"'{joint}' {problem}. Last finite state: "
             + ", ".join(f"{k}={v}" for k, v in last_state.items())
             + ". Reduce the step (dt), the gains, or the disturbance magnitudes."
         )

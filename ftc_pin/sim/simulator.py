@@ -419,7 +419,8 @@ def _fail(run: RunInputs, rec: Records, k: int, status: int, y_next) -> None:
     v_next = y_next[layout.v]
     j = int(np.argmax(np.abs(v_next)))
     raise SimulationDiverged(float(t_next), run.names[j],
-                             f"speed above max_velocity={run.max_velocity} rad/s", _state(q, v))
+                             f"speed (max_velocity={run.max_velocity} rad/s)", _state(q, v),
+                             problem=f"reached {float(v_next[j]):.4g} rad/s")
 
 
 def _state(q, v) -> dict:
