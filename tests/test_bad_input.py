@@ -250,12 +250,13 @@ def test_class_other_unwritable_kernel_cache_falls_back(monkeypatch, caplog):
 
 
 def test_class_other_payload_leaves_no_temp_folder(tmp_path, monkeypatch):
-    """with_payload removes its temporary URDF folder; the plant still has the extra mass."""
+    """with_payload writes no file (no temporary, no cached URDF); the plant has the extra mass."""
     import tempfile
 
     from ftc_pin.model.payload import with_payload
 
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    monkeypatch.setenv("FTC_PIN_CACHE_DIR", str(tmp_path))
     robot = ftc_pin.RobotModel.from_urdf(URDF, load_visuals=False)
     plant = with_payload(robot, 0.5)
     assert list(tmp_path.iterdir()) == []

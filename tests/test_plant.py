@@ -1,10 +1,10 @@
 """A payload plant inherits every intake decision (issue 21 item 6, issue 22): build once, never mutate.
 
-The plant of ``--payload`` is re-read from a yourdfpy-edited URDF, which has
-the URDF's own (weak, zero or missing) effort limits; the simulator's
-saturation is read from the plant, so every decision of the controller's
-model must travel with it. Expectations: the model's own values (and the
-URDF's, which the plant must *not* fall back to).
+The plant of ``--payload`` is the model's Pinocchio model with the payload's inertia added in
+memory; the simulator's saturation is read from the plant, so every decision of the controller's
+model must travel with it. Expectations: the model's own values (and the URDF's, which the
+plant must *not* fall back to), and — a second implementation — the dynamics of the URDF edited
+with yourdfpy (a link fixed to the end-effector) and read again by Pinocchio.
 """
 
 from __future__ import annotations
@@ -105,3 +105,47 @@ def test_intake_arrays_are_read_only():
     limits = model.effort_limit
     limits[0] = -1.0                       # a copy: the arm's own is unchanged
     assert model.effort_limit[0] == 100.0
+
+
+def _edited_urdf_model(model, mass: float, path: Path):
+    """The second implementation: the URDF with a payload link fixed to the end-effector, re-read."""
+    import pinocchio as pin
+    import yourdfpy
+
+    from ftc_pin.model.building import lock_joints
+
+    urdf = yourdfpy.URDF.load(model.urdf_path, load_meshes=False, build_scene_graph=False,
+                              build_collision_scene_graph=False, load_collision_meshes=False)
+    frame = model.model.frames[model.ee_frame_id].name
+    links = {link.name for link in urdf.robot.links}
+    parent = frame if frame in links else next(j.child for j in urdf.robot.joints if j.name == frame)
+    urdf.robot.links.append(yourdfpy.Link(name="payload", inertial=yourdfpy.Inertial(
+        origin=np.eye(4), mass=mass, inertia=np.eye(3) * 1e-6 * mass)))
+    urdf.robot.joints.append(yourdfpy.Joint(name="payload_joint", type="fixed", parent=parent,
+                                            child="payload", origin=np.eye(4)))
+    yourdfpy.URDF(robot=urdf.robot, load_meshes=False, build_scene_graph=False,
+                  build_collision_scene_graph=False, load_collision_meshes=False
+                  ).write_xml_file(str(path))
+    full = pin.buildModelFromUrdf(str(path))
+    reduced, _, _, _ = lock_joints(full, None, list(model.locked_joints), None, "edited")
+    return reduced
+
+
+@pytest.mark.parametrize("robot", ["two_link", "ur5", "panda"])
+def test_payload_plant_equals_the_edited_urdf(robot, tmp_path):
+    """M(q) and the bias C(q, v)v + G(q) of the in-memory payload equal the re-read URDF edit's."""
+    import pinocchio as pin
+
+    model = load_arm(ftc_pin.two_link_urdf()) if robot == "two_link" else load_arm(robot=robot)
+    plant = with_payload(model, 1.5)
+    edited = _edited_urdf_model(model, 1.5, tmp_path / "edited.urdf")
+    ours, theirs = plant.model.createData(), edited.createData()
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        q = pin.randomConfiguration(edited, -np.pi * np.ones(edited.nq), np.pi * np.ones(edited.nq))
+        v = rng.normal(size=edited.nv)
+        np.testing.assert_allclose(pin.crba(plant.model, ours, q), pin.crba(edited, theirs, q),
+                                   rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(pin.rnea(plant.model, ours, q, v, 0 * v),
+                                   pin.rnea(edited, theirs, q, v, 0 * v), rtol=1e-12, atol=1e-12)
+    assert pin.computeTotalMass(edited) - pin.computeTotalMass(model.model) == pytest.approx(1.5)
