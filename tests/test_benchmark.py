@@ -43,3 +43,19 @@ def test_bench_cli_json_line():
     data = json.loads(proc.stdout.strip().splitlines()[-1])
     for key in ("ftbceso_s", "baseline_s", "ratio", "realtime_factor", "us_per_step"):
         assert key in data["arms"]["twolink"]
+
+
+def test_mujoco_baseline_is_the_pinocchio_baseline_on_the_other_engine():
+    """The bare MuJoCo computed-torque loop tracks, and follows the Pinocchio loop to O(dt)."""
+    from ftc_pin.experiments.benchmark import baseline_mujoco_computed_torque
+    from ftc_pin.plant.mujoco_plant import MujocoPlant
+
+    arm = paper_robot()
+    plant = MujocoPlant.from_robot(arm)
+    ref = SinusoidReference.paper()
+    q0 = np.array([0.2, 0.0])
+    q_mj, _, _ = baseline_mujoco_computed_torque(plant.model, q0, np.zeros(2), ref, 3.0, 1e-3)
+    q_pin, _, _ = baseline_computed_torque(arm.model, q0, np.zeros(2), ref, 3.0, 1e-3)
+    assert np.abs(q_mj[-1] - ref.sample(3.0, 2).offset).max() < 1e-3
+    gap = np.abs(q_mj - q_pin).max()
+    assert 1e-9 < gap < 1e-2        # two integrators (implicitfast vs ODE3): close, not equal

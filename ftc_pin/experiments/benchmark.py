@@ -15,6 +15,12 @@ with the readable Python loop (``engine="python"``); both give the same
 trajectory. The closed-form 2-link arm runs Appendix A's compiled formulas in
 the same loop.
 
+``ur5_mujoco`` is the same UR5 run against the MuJoCo plant
+(:class:`~ftc_pin.plant.mujoco_plant.MujocoPlant`, defaults: ``implicitfast``, parity settings),
+and its baseline the same computed-torque law written as plainly on raw MuJoCo calls
+(``mj_step1``, ``mj_fullM``, ``qfrc_bias``, ``mj_step2``, one ``implicitfast`` step
+per millisecond): each plant's run is read against a bare loop of its own engine.
+
 Run ``python benchmarks/run.py`` or ``ftc-pin bench`` (``--json`` ends with one
 JSON line).
 """
@@ -29,7 +35,7 @@ import pinocchio as pin
 
 from ftc_pin.exceptions import InvalidParameter, NativeKernelUnavailable
 
-ARMS = ("twolink_closed_form", "twolink", "ur5", "panda7")
+ARMS = ("twolink_closed_form", "twolink", "ur5", "panda7", "ur5_mujoco")
 
 
 def _arm(name):
@@ -44,15 +50,15 @@ def _arm(name):
     if name == "twolink":
         robot = paper_robot()
         return robot, paper_scenario(), PAPER_GAINS, robot
-    if name == "ur5":
+    if name in ("ur5", "ur5_mujoco"):
         robot = RobotModel.from_example("ur5", load_visuals=False)
     elif name == "panda7":
         robot = RobotModel.from_example(
             "panda", load_visuals=False,
             locked_joints=("panda_finger_joint1", "panda_finger_joint2"))
     else:
-        raise InvalidParameter(f"unknown benchmark arm '{name}'; choose twolink, "
-                               "twolink_closed_form, ur5 or panda7.")
+        raise InvalidParameter(f"unknown benchmark arm '{name}'; choose one of "
+                               + ", ".join(ARMS) + ".")
     scenario = default_scenario(robot)
     return robot, scenario, default_gains(robot, scenario), robot
 
@@ -99,6 +105,42 @@ def baseline_computed_torque(model: pin.Model, q0, v0, reference, duration: floa
     return qs, vs, taus
 
 
+def baseline_mujoco_computed_torque(mj_model, q0, v0, reference, duration: float, dt: float):
+    """The computed-torque law of :func:`baseline_computed_torque` on raw MuJoCo calls.
+
+    Per step: ``mj_step1`` (positions, velocities, the mass matrix, ``qfrc_bias`` at the state),
+    τ = M(q̈d + Kd ė + Kp e) + qfrc_bias into ``qfrc_applied``, ``mj_step2`` (one step of the
+    model's integrator, ``dt`` = its timestep). Joints in MuJoCo's order (the UR5's equals
+    Pinocchio's; hinge joints: qpos = q).
+
+    Returns:
+        (q, v, tau) arrays over the n + 1 samples.
+    """
+    import mujoco
+
+    data = mujoco.MjData(mj_model)
+    mj_model.opt.timestep = dt
+    n = int(round(duration / dt))
+    nv = mj_model.nv
+    kp, kd = 100.0, 20.0
+    qs, vs, taus = np.empty((n + 1, nv)), np.empty((n + 1, nv)), np.empty((n + 1, nv))
+    ref = reference.sample_many(np.arange(n + 1) * dt, nv)
+    data.qpos[:], data.qvel[:] = q0, v0
+    M = np.zeros((nv, nv))
+    for k in range(n + 1):
+        mujoco.mj_step1(mj_model, data)
+        mujoco.mj_fullM(mj_model, data, M)
+        q, v = data.qpos, data.qvel
+        tau = M @ (ref.acceleration[k] + kd * (ref.velocity[k] - v)
+                   + kp * (ref.offset[k] - q)) + data.qfrc_bias
+        qs[k], vs[k], taus[k] = q, v, tau
+        if k == n:
+            break
+        data.qfrc_applied[:] = tau
+        mujoco.mj_step2(mj_model, data)
+    return qs, vs, taus
+
+
 def bench_arm(name: str, *, repeats: int = 3, duration: float | None = None) -> dict:
     """Median timings of FTBCESO (both engines) and the baseline on one arm, same process.
 
@@ -110,6 +152,11 @@ def bench_arm(name: str, *, repeats: int = 3, duration: float | None = None) -> 
     from ftc_pin.sim.simulator import simulate
 
     robot, scenario, gains, baseline_robot = _arm(name)
+    plant = None
+    if name.endswith("_mujoco"):
+        from ftc_pin.plant.mujoco_plant import MujocoPlant
+
+        plant = MujocoPlant.from_robot(robot)
     if duration is not None:
         scenario = dataclasses.replace(scenario, duration=duration,
                                        metrics_window=(0.0, duration))
@@ -117,32 +164,37 @@ def bench_arm(name: str, *, repeats: int = 3, duration: float | None = None) -> 
     warm = dataclasses.replace(scenario, duration=0.01)
     engine = "compiled"
     try:
-        simulate(controller, warm, engine="compiled")        # JIT / kernel warm-up
+        simulate(controller, warm, plant, engine="compiled")        # JIT / kernel warm-up
     except NativeKernelUnavailable:
         engine = "python"
-    simulate(controller, warm, engine="python")
+    simulate(controller, warm, plant, engine="python")
     q0, v0 = scenario.initial_state(robot)
     times: dict[str, list[float]] = {"ftbceso": [], "python": [], "baseline": []}
     size_mb = 0.0
     for _ in range(repeats):
         start = time.perf_counter()
-        result = simulate(controller, scenario, engine=engine)
+        result = simulate(controller, scenario, plant, engine=engine)
         times["ftbceso"].append(time.perf_counter() - start)
         size_mb = sum(a.nbytes for a in result.arrays.values()) / 1e6
         if engine == "compiled":
             start = time.perf_counter()
-            simulate(controller, scenario, engine="python")
+            simulate(controller, scenario, plant, engine="python")
             times["python"].append(time.perf_counter() - start)
         else:
             times["python"].append(times["ftbceso"][-1])
         start = time.perf_counter()
-        baseline_computed_torque(baseline_robot.model, q0, v0, scenario.reference,
-                                 scenario.duration, scenario.dt)
+        if plant is None:
+            baseline_computed_torque(baseline_robot.model, q0, v0, scenario.reference,
+                                     scenario.duration, scenario.dt)
+        else:
+            baseline_mujoco_computed_torque(plant.model, q0, v0, scenario.reference,
+                                            scenario.duration, scenario.dt)
         times["baseline"].append(time.perf_counter() - start)
     ft = statistics.median(times["ftbceso"])
     py = statistics.median(times["python"])
     base = statistics.median(times["baseline"])
-    return {"nv": robot.nv, "duration_s": scenario.duration, "dt": scenario.dt, "engine": engine,
+    return {"nv": robot.nv, "plant": "pinocchio" if plant is None else "mujoco",
+            "duration_s": scenario.duration, "dt": scenario.dt, "engine": engine,
             "ftbceso_s": ft, "baseline_s": base, "ratio": ft / base,
             "realtime_factor": scenario.duration / ft,
             "python_engine_s": py, "python_engine_ratio": py / base,
