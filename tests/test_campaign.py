@@ -7,6 +7,7 @@ import logging
 import multiprocessing
 import os
 import signal
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -259,34 +260,31 @@ print(json.dumps({"M": plant.mass_matrix(q).tolist(), "C": plant.coriolis_matrix
 """
 
 
-def test_a_payload_plant_is_edited_once_then_read_from_the_cache(tmp_path):
-    """The first plant with a payload edits the URDF (yourdfpy) into the cache folder; another
-    process, where yourdfpy cannot even be imported, gets the same plant from that file (equal
-    M, C, g bit for bit, as JSON's shortest repr of each float)."""
+def test_a_payload_plant_needs_no_urdf_editor_and_writes_no_file(tmp_path):
+    """A campaign worker where yourdfpy cannot even be imported, with an empty cache folder,
+    builds the same payload plant as this process (M, C, g bit for bit, as JSON's shortest repr
+    of each float) and leaves the cache folder empty: the payload is added in memory."""
     import json
+    import os
     import subprocess
     import sys
-    import time
 
-    from ftc_pin.model.native_kernel import cache_dir
-
-    mass = 1.0 + (time.time_ns() % 10**9) * 1e-12        # a mass no earlier run has cached
-    before = set((cache_dir() / "payload").glob("*.urdf"))
     script = tmp_path / "plant_probe.py"
     script.write_text(PLANT_PROBE)
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    env = {**os.environ, "FTC_PIN_CACHE_DIR": str(cache),
+           "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
 
     def plant(mode):
-        proc = subprocess.run([sys.executable, str(script), repr(mass), mode],
-                              capture_output=True, text=True, timeout=120)
+        proc = subprocess.run([sys.executable, str(script), "1.25", mode], capture_output=True,
+                              text=True, timeout=120, env=env)
         assert proc.returncode == 0, proc.stderr
         return json.loads(proc.stdout.strip().splitlines()[-1])
 
-    first = plant("edit")
-    (new,) = set((cache_dir() / "payload").glob("*.urdf")) - before
-    try:
-        second = plant("no-yourdfpy")
-        assert first.pop("yourdfpy") and not second.pop("yourdfpy")
-        arm = RobotSource("paper").load().total_mass
-        assert first == second and first["mass"] == pytest.approx(arm + mass)
-    finally:
-        new.unlink()
+    first, second = plant("normal"), plant("no-yourdfpy")
+    assert not second.pop("yourdfpy")
+    first.pop("yourdfpy")
+    assert first == second
+    assert first["mass"] == pytest.approx(RobotSource("paper").load().total_mass + 1.25)
+    assert [p.name for p in cache.rglob("*") if p.suffix == ".urdf"] == []
