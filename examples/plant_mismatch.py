@@ -41,6 +41,7 @@ def main() -> int:
     p.add_argument("--duration", type=float, default=30.0, help="simulated time [s]")
     p.add_argument("--out", default="results/mismatch", metavar="DIR")
     p.add_argument("--force", action="store_true", help="replace this study's own earlier files")
+    p.add_argument("--no-show", action="store_true", help="(kept for CI; nothing is shown)")
     args = p.parse_args()
     try:
         controllers = parse_controllers(args.controllers)

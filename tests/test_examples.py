@@ -22,6 +22,7 @@ ARGS = {
     "fault_cases.py": [],
     "campaign_table.py": ["--demo"],
     "plant_gap.py": ["--duration", "0.5"],
+    "plant_mismatch.py": ["--arms", "paper", "--controllers", "bc", "--duration", "0.5"],
 }
 
 
