@@ -41,8 +41,37 @@ def random_configuration(model, rng):
     return model.integrate(np.asarray(model.home), rng.uniform(-1.0, 1.0, size=model.nv))
 
 
+def _bad_input_rows():
+    """test_bad_input's (case, verdict, seen) of this process, as plain tuples."""
+    module = sys.modules.get("test_bad_input")
+    if module is None or not module.RESULTS:
+        return []
+    return [(c.group, c.id, verdict, seen) for c, verdict, seen in module.RESULTS]
+
+
+def pytest_sessionfinish(session):
+    """An xdist worker hands its bad-input rows to the controller (pytest_testnodedown)."""
+    workeroutput = getattr(session.config, "workeroutput", None)
+    if workeroutput is not None:
+        workeroutput["bad_input_rows"] = _bad_input_rows()
+
+
+def pytest_testnodedown(node, error):
+    """The controller collects each worker's bad-input rows."""
+    rows = getattr(node, "workeroutput", {}).get("bad_input_rows", [])
+    node.config.stash.setdefault(_ROWS, []).extend(rows)
+
+
+_ROWS = pytest.StashKey[list]()
+
+
 def pytest_terminal_summary(terminalreporter):
     """After a run that included tests/test_bad_input.py: its tried / clear / traceback / silent tally."""
-    module = sys.modules.get("test_bad_input")
-    if module is not None and module.RESULTS:
-        terminalreporter.write_line(module.bad_inputs.tally(module.RESULTS))
+    from types import SimpleNamespace
+
+    rows = _bad_input_rows() + terminalreporter.config.stash.get(_ROWS, [])
+    if rows:
+        import bad_inputs
+
+        results = [(SimpleNamespace(group=g, id=i), v, seen) for g, i, v, seen in rows]
+        terminalreporter.write_line(bad_inputs.tally(results))
