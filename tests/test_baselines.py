@@ -21,7 +21,7 @@ from ftc_pin.exceptions import InvalidGain, InvalidParameter
 from ftc_pin.model.payload import with_payload
 from ftc_pin.plant.actuators import BiasFault, Saturation
 
-BASELINES = ("pdg", "ctc", "ladrc", "smc", "stsmc", "nftsm")
+BASELINES = ("pdg", "ctc", "ladrc", "smc", "stsmc", "nftsm", "ppc")
 
 
 def clean(duration, **overrides):
@@ -215,12 +215,13 @@ def test_pd_gravity_holds_a_rest_posture_with_zero_error(two_link_urdf_model):
 @pytest.mark.parametrize("name", BASELINES)
 def test_baseline_bit_identical_in_both_engines_and_saturated(name, two_link_urdf_model):
     m = two_link_urdf_model
-    sc = paper_scenario(duration=0.2, saturation=Saturation(20.0), metrics_window=(0.0, 0.2))
+    limit = 5.0 if name == "ppc" else 20.0       # PPC's first 0.2 s stay below 20 N·m
+    sc = paper_scenario(duration=0.2, saturation=Saturation(limit), metrics_window=(0.0, 0.2))
     fast = simulate(PAPER_GAINS.controller(name, m), sc, engine="compiled")
     slow = simulate(PAPER_GAINS.controller(name, m), sc, engine="python")
     for key in ("q", "v", "u", "tau", "x_hat", "z", "e"):
         assert np.array_equal(getattr(fast, key), getattr(slow, key)), key
-    assert np.abs(fast.u).max() <= 20.0 and np.abs(fast.tau).max() <= 20.0
+    assert np.abs(fast.u).max() <= limit and np.abs(fast.tau).max() <= limit
     assert fast.saturated.any()                         # the limit was reached, and held
 
 
@@ -228,10 +229,20 @@ def test_baseline_bit_identical_in_both_engines_and_saturated(name, two_link_urd
 def test_divergence_is_a_result(name, two_link_urdf_model):
     """A controller model with 400 kg at the end-effector on the bare arm, strict mode: every
     baseline's model-scaled torques make the light plant's loop unstable at 1 kHz; the run
-    stops and says so instead of raising."""
+    stops and says so instead of raising. PPC uses no model: a velocity gain k2 10⁴× its rule's
+    does the same to it."""
     plant = two_link_urdf_model
     heavy = with_payload(plant, 400.0)
     c = PAPER_GAINS.controller(name, heavy, recovery=Recovery.strict())
+    if name == "ppc":
+        import dataclasses
+
+        from ftc_pin.control.baselines import ppc
+
+        rule = ppc.default_gains(plant, PAPER_GAINS.funnel)
+        wild = dataclasses.replace(rule, k2=np.asarray(rule.k2) * 1e4).pack(plant.nv)
+        c = baseline_controller(plant, PAPER_GAINS, Recovery.strict(), name="ppc", params=wild,
+                                state_rows=2)
     r = simulate(c, clean(0.5, max_velocity=100.0), plant=plant, engine="compiled",
                  on_divergence="record", check_initial_funnel=False)
     assert r.divergence is not None and "speed" in r.divergence.quantity
@@ -257,3 +268,25 @@ def test_simulate_paper_runs_the_chosen_controllers(tmp_path, capsys):
     assert main(["-q", "simulate", "--paper", "--effort-limit", "50",
                  "--out", str(tmp_path / "other")]) == 2
     assert "--paper fixes the arm" in capsys.readouterr().err
+
+
+def test_ppc_keeps_the_funnel_by_the_transformation_alone(two_link_urdf_model):
+    """The paper's scenario under the paper's strict law (no funnel re-initialisation): PPC,
+    which uses no model and no observer, never leaves the funnel, where computed torque, with
+    the exact model, leaves it (README table: 4 exits) — and pays for it in ISE against
+    FTBCESO (it rides the funnel instead of the reference)."""
+    from ftc_pin.control.baselines.ppc import XI_MAX, transformed
+
+    assert transformed(0.5) == pytest.approx(math.log(3.0))
+    assert transformed(2.0) == transformed(XI_MAX) == pytest.approx(math.log((2 - 1e-9) / 1e-9))
+    m, strict = two_link_urdf_model, Recovery.strict()
+    sc = paper_scenario()
+    runs = {k: simulate(PAPER_GAINS.controller(k, m, recovery=strict), sc, on_divergence="record")
+            for k in ("ppc", "ctc", "ftbceso")}
+    exits = {k: len(r.funnel_violations()) for k, r in runs.items()}
+    assert runs["ppc"].divergence is None and exits["ppc"] == 0 and exits["ctc"] > 0, exits
+    e = runs["ppc"].e
+    lower, upper = runs["ppc"].lower, runs["ppc"].upper
+    assert np.all((lower < e) & (e < upper))
+    ise = {k: float(np.sum(r.e[r.t >= 2.0] ** 2)) for k, r in runs.items()}
+    assert ise["ppc"] > ise["ftbceso"]

@@ -31,6 +31,7 @@ BUILTIN_LAWS = (
     "ftc_pin.control.baselines.sliding_mode",
     "ftc_pin.control.baselines.super_twisting",
     "ftc_pin.control.baselines.nftsm",
+    "ftc_pin.control.baselines.ppc",
 )
 
 

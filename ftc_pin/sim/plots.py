@@ -33,6 +33,7 @@ STYLE = {
     "smc": dict(color="tab:purple", linestyle="--", linewidth=1.0, label="SMC"),
     "stsmc": dict(color="tab:brown", linestyle="-", linewidth=1.0, label="STSMC"),
     "nftsm": dict(color="tab:cyan", linestyle="-.", linewidth=1.0, label="NFTSM"),
+    "ppc": dict(color="tab:olive", linestyle="-", linewidth=1.0, label="PPC"),
 }
 
 

@@ -11,6 +11,8 @@ ladrc               ladrc     linear ADRC per joint, discrete ESO (Gao 2003)
 sliding_mode        smc       boundary-layer sliding mode (Slotine & Li 1991, ch. 7)
 super_twisting      stsmc     super-twisting sliding mode (Levant 1993; Moreno & Osorio 2012)
 nftsm               nftsm     nonsingular fast terminal sliding mode (Yang & Yang 2011)
+ppc                 ppc       prescribed performance, low-complexity, no observer (Bechlioulis
+                              & Rovithakis 2014): the funnel alone
 ==================  ========  ================================================================
 
 Every builder derives its parameters from the arm by the one rule of
