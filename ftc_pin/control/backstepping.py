@@ -48,6 +48,7 @@ from ftc_pin.control.port import LAW_U, LAW_Z, Controller, register_kernel
 from ftc_pin.control.recovery import DEFAULT_RECOVERY, Recovery
 from ftc_pin.control.reference import ReferenceSample
 from ftc_pin.control.registry import register_controller
+from ftc_pin.control.tuning_space import GainSetSpace
 from ftc_pin.exceptions import InvalidGain, InvalidParameter, InvalidType
 
 logger = logging.getLogger(__name__)
@@ -366,8 +367,11 @@ def _builder(kind: str):
 _PAPER = "Finite-Time Fault-Tolerant Control for a Robotic Manipulator With Output Constraint " \
          "and Uncertainties, IEEE Access 9 (2021)"
 register_controller("bc", _builder("bc"), family="paper", reference=_PAPER + ", (54)",
-                    summary="backstepping on the funnel-transformed model, no ESO (54)")
+                    summary="backstepping on the funnel-transformed model, no ESO (54)",
+                    tuning_space=GainSetSpace("bc"))
 register_controller("bceso", _builder("bceso"), family="paper", reference=_PAPER + ", (55)",
-                    summary="BC plus ESO compensation -M x3 (55)")
+                    summary="BC plus ESO compensation -M x3 (55)",
+                    tuning_space=GainSetSpace("bceso"))
 register_controller("ftbceso", _builder("ftbceso"), family="paper", reference=_PAPER + ", (45)",
-                    summary="BCESO plus the finite-time fractional terms (45)")
+                    summary="BCESO plus the finite-time fractional terms (45)",
+                    tuning_space=GainSetSpace("ftbceso"))

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import importlib
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any, Callable
 
 from ftc_pin.exceptions import InvalidParameter
 
@@ -46,6 +46,8 @@ class ControllerEntry:
         family: the group it belongs to in tables ("paper" for BC, BCESO, FTBCESO; "baseline").
         module: the module that registered it (imported by a campaign's workers, so a law of
             your own runs on a process pool or a Dask cluster too).
+        tuning_space: what ``ftc-pin tune`` may move
+            (:class:`~ftc_pin.control.tuning_space.TuningSpace`), or None: not tunable.
     """
 
     name: str
@@ -54,6 +56,7 @@ class ControllerEntry:
     reference: str
     family: str
     module: str
+    tuning_space: Any = None
 
 
 _ENTRIES: dict[str, ControllerEntry] = {}
@@ -61,8 +64,11 @@ _loaded = False
 
 
 def register_controller(name: str, build: Callable, *, summary: str, reference: str,
-                        family: str = "baseline") -> None:
+                        family: str = "baseline", tuning_space: Any = None) -> None:
     """Register a controller builder under ``name`` (see the module docstring).
+
+    ``tuning_space``: the controller's :class:`~ftc_pin.control.tuning_space.TuningSpace`
+    (its decision variables for ``ftc-pin tune``, declared once, here); None: not tunable.
 
     Raises:
         InvalidParameter: the name is empty, not lower case, "all", or taken by another builder.
@@ -75,7 +81,7 @@ def register_controller(name: str, build: Callable, *, summary: str, reference: 
     if old is not None and old.build is not build:
         raise InvalidParameter(f"controller '{key}' is registered already ({old.summary}).")
     _ENTRIES[key] = ControllerEntry(key, build, summary, reference, family,
-                                    getattr(build, "__module__", "") or "")
+                                    getattr(build, "__module__", "") or "", tuning_space)
 
 
 def _load_builtins() -> None:
@@ -111,6 +117,21 @@ def controller_entry(name: str) -> ControllerEntry:
 def build_controller(name: str, model, gains, *, recovery=None):
     """Build the controller ``name`` for ``model`` from the arm's ``gains`` (a GainSet)."""
     return controller_entry(name).build(model, gains, recovery)
+
+
+def tuning_space(name: str):
+    """The :class:`~ftc_pin.control.tuning_space.TuningSpace` controller ``name`` declared.
+
+    Raises:
+        InvalidParameter: no such controller, or it declared no tuning space.
+    """
+    entry = controller_entry(name)
+    if entry.tuning_space is None:
+        tunable = [n for n in controller_names() if _ENTRIES[n].tuning_space is not None]
+        raise InvalidParameter(f"controller '{entry.name}' declares no tuning space, so "
+                               "ftc-pin tune cannot tune it; tunable: " + ", ".join(tunable)
+                               + " (register it with tuning_space=...).")
+    return entry.tuning_space
 
 
 def law_modules(names) -> tuple[str, ...]:

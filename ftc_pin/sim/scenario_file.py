@@ -38,6 +38,8 @@ duration (its start to at most half of it), as the command line does::
     k10 = 5.0
     [gains.funnel]                 # Funnel fields
     mu_inf = 0.02
+    [gains.rules.ctc]              # a baseline's TuningRule constants (ftc-pin tune writes them)
+    bandwidth_scale = 1.5
 
 Python 3.11's ``tomllib`` reads the file (``tomli`` on 3.10).
 """
@@ -50,9 +52,11 @@ from pathlib import Path
 from typing import Any
 
 from ftc_pin._validation import boolean, given, names, number, numeric_array, text
+from ftc_pin.control.baselines.tuning_rule import TuningRule
 from ftc_pin.control.funnel import Funnel
 from ftc_pin.control.gains import GainSet
 from ftc_pin.control.reference import SinusoidReference
+from ftc_pin.control.registry import controller_entry
 from ftc_pin.exceptions import FtcPinError, ScenarioError
 from ftc_pin.plant.actuators import FAULT_KINDS, Saturation
 from ftc_pin.plant.disturbances import ExternalForce, Friction
@@ -141,6 +145,21 @@ def _faults(value, source: str) -> tuple:
     return tuple(faults)
 
 
+def _rules(table, gains: GainSet) -> tuple:
+    """[gains.rules.NAME] tables → GainSet.rules (each a TuningRule over the current one)."""
+    if not isinstance(table, dict):
+        raise ScenarioError(f"[gains.rules] must hold one table per controller "
+                            f"([gains.rules.ctc]), got {given(table)}.")
+    rules = dict(gains.rules)
+    for name, values in table.items():
+        try:
+            controller_entry(name)
+        except FtcPinError as exc:
+            raise ScenarioError(f"[gains.rules.{name}]: {exc}") from exc
+        rules[name] = _build(TuningRule, values, f"gains.rules.{name}", base=gains.rule_for(name))
+    return tuple(rules.items())
+
+
 def apply_overrides(data: dict, scenario: Scenario, gains: GainSet | None = None,
                     source: str = "scenario") -> tuple[Scenario, GainSet | None]:
     """Apply a parsed TOML mapping to (scenario, gains); returns the new pair.
@@ -194,10 +213,13 @@ def _apply(data: dict, scenario: Scenario, gains: GainSet | None, source: str):
             gains = GainSet()
         gains_table = dict(gains_table)
         funnel_table = gains_table.pop("funnel", None)
-        gains_values = {}
+        rules_table = gains_table.pop("rules", None)
+        gains_values: dict[str, Any] = {}
         if funnel_table is not None:
             gains_values["funnel"] = _build(Funnel, funnel_table, "gains.funnel",
                                             base=gains.funnel)
+        if rules_table is not None:
+            gains_values["rules"] = _rules(rules_table, gains)
         gains = _build(GainSet, gains_table, "gains", base=dataclasses.replace(gains, **gains_values))
     return scenario, gains
 

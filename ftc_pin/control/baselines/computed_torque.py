@@ -30,6 +30,7 @@ from ftc_pin.control.baselines._common import (
 from ftc_pin.control.baselines.tuning_rule import tune
 from ftc_pin.control.port import register_kernel
 from ftc_pin.control.registry import register_controller
+from ftc_pin.control.tuning_space import RuleSpace, decade
 
 
 @dataclass(frozen=True)
@@ -68,13 +69,17 @@ register_kernel(ComputedTorqueParams, computed_torque_law)
 
 
 def build(model, gains, recovery):
-    """CTC with Kp = ωn², Kd = 2ζωn (the default rule's ωn)."""
-    rule = tune(model)
+    """CTC with Kp = ωn², Kd = 2ζωn (the GainSet's rule for "ctc", the default unless tuned)."""
+    rule = tune(model, gains.rule_for("ctc"))
     params = ComputedTorqueGains(rule.omega_n ** 2, 2.0 * rule.zeta * rule.omega_n).pack(model.nv)
     return baseline_controller(model, gains, recovery, name="ctc", params=params,
                                settings={"omega_n": rule.omega_n, **as_list(params)})
 
 
+#: what ``ftc-pin tune`` moves: ωn's multiplier and ζ, a decade either way of the rule
+TUNING_SPACE = RuleSpace("ctc", (decade("bandwidth_scale"), decade("zeta")))
+
 register_controller("ctc", build, summary="computed torque with a PD outer loop",
+                    tuning_space=TUNING_SPACE,
                     reference="Siciliano et al., Robotics, Springer 2009, §8.5.2; "
                               "Spong, Hutchinson & Vidyasagar 2006, ch. 8")

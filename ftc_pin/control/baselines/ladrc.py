@@ -53,6 +53,7 @@ from ftc_pin.control.baselines._common import as_list, baseline_controller, join
 from ftc_pin.control.baselines.tuning_rule import known_limits, tune
 from ftc_pin.control.port import register_kernel
 from ftc_pin.control.registry import register_controller
+from ftc_pin.control.tuning_space import RuleSpace, decade
 
 
 @dataclass(frozen=True)
@@ -121,8 +122,11 @@ register_kernel(LADRCParams, ladrc_law)
 
 
 def build(model, gains, recovery):
-    """LADRC with ωc = ωn, ωo = k ωc, b0 = 1/M_ii(home), u_m = the model's effort limits."""
-    rule = tune(model)
+    """LADRC with ωc = ωn, ωo = k ωc, b0 = 1/M_ii(home), u_m = the model's effort limits.
+
+    ωn and k from the GainSet's rule for "ladrc" (the default rule unless tuned).
+    """
+    rule = tune(model, gains.rule_for("ladrc"))
     params = LADRCGains(rule.omega_n, rule.observer_ratio * rule.omega_n, 1.0 / rule.inertia,
                         known_limits(model)).pack(model.nv)
     return baseline_controller(model, gains, recovery, name="ladrc", params=params,
@@ -130,5 +134,9 @@ def build(model, gains, recovery):
                                                        **as_list(params)})
 
 
+#: what ``ftc-pin tune`` moves: ωc's multiplier and the observer ratio k = ωo/ωc (1–100)
+TUNING_SPACE = RuleSpace("ladrc", (decade("bandwidth_scale"), decade("observer_ratio")))
+
 register_controller("ladrc", build, summary="linear ADRC per joint (discrete ESO, anti-windup)",
+                    tuning_space=TUNING_SPACE,
                     reference="Gao, ACC 2003; Miklosovic, Radke & Gao, ACC 2006")

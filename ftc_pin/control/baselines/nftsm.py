@@ -45,9 +45,10 @@ from ftc_pin.control.baselines._common import (
     joint_gain,
     sat,
 )
-from ftc_pin.control.baselines.tuning_rule import tune
+from ftc_pin.control.baselines.tuning_rule import DEFAULT_RULE, TuningRule, tune
 from ftc_pin.control.port import register_kernel
 from ftc_pin.control.registry import register_controller
+from ftc_pin.control.tuning_space import RuleSpace, decade
 from ftc_pin.exceptions import InvalidGain
 
 
@@ -122,21 +123,27 @@ def nftsm_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_pr
 register_kernel(NFTSMParams, nftsm_law)
 
 
-def default_gains(model) -> NFTSMGains:
-    """The default rule's NFTSM gains (module docstring)."""
-    rule = tune(model)
-    g1, g2, dth, w = 2.0, 1.5, rule.delta_theta, rule.omega_n
-    k = rule.disturbance + rule.eta
-    return NFTSMGains(k1=dth ** (1.0 - g1), k2=2.0 * dth / (w * dth) ** g2, k=k, phi=k / w ** 2,
-                      gamma1=g1, gamma2=g2)
+def default_gains(model, rule: TuningRule = DEFAULT_RULE) -> NFTSMGains:
+    """The NFTSM gains of ``rule`` (module docstring; Φ = boundary_scale · k/ωn²)."""
+    r = tune(model, rule)
+    g1, g2, dth, w = 2.0, 1.5, r.delta_theta, r.omega_n
+    k = r.disturbance + r.eta
+    return NFTSMGains(k1=dth ** (1.0 - g1), k2=2.0 * dth / (w * dth) ** g2, k=k,
+                      phi=r.boundary_scale * (k / w ** 2), gamma1=g1, gamma2=g2)
 
 
 def build(model, gains, recovery):
     """NFTSM with the default rule's gains (:func:`default_gains`)."""
-    params = default_gains(model).pack(model.nv)
+    params = default_gains(model, gains.rule_for("nftsm")).pack(model.nv)
     return baseline_controller(model, gains, recovery, name="nftsm", params=params,
                                settings=as_list(params))
 
 
+#: what ``ftc-pin tune`` moves: ωn's multiplier, the disturbance fraction δ (k = D + η) and
+#: the boundary layer's multiplier, a decade either way of the rule each
+TUNING_SPACE = RuleSpace("nftsm", (decade("bandwidth_scale"), decade("disturbance_fraction"),
+                                   decade("boundary_scale")))
+
 register_controller("nftsm", build, summary="nonsingular fast terminal sliding mode",
+                    tuning_space=TUNING_SPACE,
                     reference="Yang & Yang, Int. J. Robust Nonlinear Control 21(16), 2011")

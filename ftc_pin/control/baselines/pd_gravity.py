@@ -26,6 +26,7 @@ from ftc_pin.control.baselines._common import as_list, baseline_controller, join
 from ftc_pin.control.baselines.tuning_rule import tune
 from ftc_pin.control.port import register_kernel
 from ftc_pin.control.registry import register_controller
+from ftc_pin.control.tuning_space import RuleSpace, decade
 
 
 @dataclass(frozen=True)
@@ -59,12 +60,16 @@ register_kernel(PDGravityParams, pd_gravity_law)
 
 
 def build(model, gains, recovery):
-    """PD + G with the default rule's kp = M_ii ωn², kd = 2ζ M_ii ωn."""
-    rule = tune(model)
+    """PD + G with the rule's kp = M_ii ωn², kd = 2ζ M_ii ωn (the GainSet's rule for "pdg")."""
+    rule = tune(model, gains.rule_for("pdg"))
     params = PDGravityGains(rule.kp, rule.kd).pack(model.nv)
     return baseline_controller(model, gains, recovery, name="pdg", params=params,
                                settings={"omega_n": rule.omega_n, **as_list(params)})
 
 
+#: what ``ftc-pin tune`` moves: ωn's multiplier and ζ, a decade either way of the rule
+TUNING_SPACE = RuleSpace("pdg", (decade("bandwidth_scale"), decade("zeta")))
+
 register_controller("pdg", build, summary="PD + gravity compensation",
-                    reference="Takegaki & Arimoto, ASME JDSMC 103(2), 1981")
+                    reference="Takegaki & Arimoto, ASME JDSMC 103(2), 1981",
+                    tuning_space=TUNING_SPACE)

@@ -46,9 +46,10 @@ from ftc_pin.control.baselines._common import (
     joint_gain,
     sat,
 )
-from ftc_pin.control.baselines.tuning_rule import tune
+from ftc_pin.control.baselines.tuning_rule import DEFAULT_RULE, TuningRule, tune
 from ftc_pin.control.port import register_kernel
 from ftc_pin.control.registry import register_controller
+from ftc_pin.control.tuning_space import RuleSpace, decade
 
 
 @dataclass(frozen=True)
@@ -95,20 +96,26 @@ def sliding_mode_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, m
 register_kernel(SlidingModeParams, sliding_mode_law)
 
 
-def default_gains(model) -> SlidingModeGains:
-    """λ = ωn, k = D + η, Φ = k/λ (module docstring)."""
-    rule = tune(model)
-    k = rule.disturbance + rule.eta
-    return SlidingModeGains(rule.omega_n, k, k / rule.omega_n)
+def default_gains(model, rule: TuningRule = DEFAULT_RULE) -> SlidingModeGains:
+    """λ = ωn, k = D + η, Φ = boundary_scale · k/λ of ``rule`` (module docstring)."""
+    r = tune(model, rule)
+    k = r.disturbance + r.eta
+    return SlidingModeGains(r.omega_n, k, r.boundary_scale * (k / r.omega_n))
 
 
 def build(model, gains, recovery):
     """Boundary-layer SMC with the default rule's gains (:func:`default_gains`)."""
-    params = default_gains(model).pack(model.nv)
+    params = default_gains(model, gains.rule_for("smc")).pack(model.nv)
     return baseline_controller(model, gains, recovery, name="smc", params=params,
                                settings=as_list(params))
 
 
+#: what ``ftc-pin tune`` moves: λ = ωn's multiplier, the disturbance fraction δ (k = D + η)
+#: and the boundary layer's multiplier, a decade either way of the rule each
+TUNING_SPACE = RuleSpace("smc", (decade("bandwidth_scale"), decade("disturbance_fraction"),
+                                 decade("boundary_scale")))
+
 register_controller("smc", build, summary="sliding mode with a boundary layer",
+                    tuning_space=TUNING_SPACE,
                     reference="Slotine & Li, Applied Nonlinear Control, 1991, ch. 7 "
                               "(7.3), (7.5), §7.2; Slotine & Li, IJRR 6(3), 1987")

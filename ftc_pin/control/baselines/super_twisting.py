@@ -41,6 +41,7 @@ from ftc_pin.control.baselines._common import (
 from ftc_pin.control.baselines.tuning_rule import tune
 from ftc_pin.control.port import register_kernel
 from ftc_pin.control.registry import register_controller
+from ftc_pin.control.tuning_space import RuleSpace, decade
 
 
 @dataclass(frozen=True)
@@ -98,12 +99,16 @@ register_kernel(SuperTwistingParams, super_twisting_law)
 
 
 def build(model, gains, recovery):
-    """Super-twisting SMC with λ = ωn and Levant's gains for L = ωn D (the default rule)."""
-    rule = tune(model)
+    """Super-twisting SMC with λ = ωn and Levant's gains for L = ωn D (the GainSet's rule)."""
+    rule = tune(model, gains.rule_for("stsmc"))
     params = SuperTwistingGains.levant(rule.omega_n, rule.rate).pack(model.nv)
     return baseline_controller(model, gains, recovery, name="stsmc", params=params,
                                settings=as_list(params))
 
 
+#: what ``ftc-pin tune`` moves: λ = ωn's multiplier and the disturbance fraction δ (L = ωn D)
+TUNING_SPACE = RuleSpace("stsmc", (decade("bandwidth_scale"), decade("disturbance_fraction")))
+
 register_controller("stsmc", build, summary="super-twisting sliding mode",
+                    tuning_space=TUNING_SPACE,
                     reference="Levant, IJC 58(6), 1993; Moreno & Osorio, IEEE TAC 57(4), 2012")

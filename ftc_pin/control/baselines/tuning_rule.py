@@ -36,6 +36,7 @@ what they are measured against.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -57,12 +58,23 @@ class TuningRule:
             docs/baselines.md for why 10).
         disturbance_fraction: δ, the torque disturbance the sliding modes are sized for, as a
             fraction of each joint's effort limit.
+        bandwidth_scale: a multiplier of the rule's ωn (1: the rule; ``ftc-pin tune`` moves
+            it). Everything the rule derives from ωn follows it (kp ∝ ωn², kd ∝ ωn,
+            η = ωn² Δθ_sat, L = ωn D).
+        boundary_scale: a multiplier of the sliding modes' boundary layer Φ (1: Slotine–Li's
+            balance condition of each law; < 1 a thinner layer, more switching).
+
+    Every builder reads its own rule from the GainSet (:meth:`GainSet.rule_for`, the
+    default rule unless ``ftc-pin tune`` tuned it), so a tuned controller is the same law with
+    other constants of the same rule.
     """
 
     delta_theta: float = math.radians(10.0)
     zeta: float = 1.0
     observer_ratio: float = 10.0
     disturbance_fraction: float = 0.1
+    bandwidth_scale: float = 1.0
+    boundary_scale: float = 1.0
 
     def __post_init__(self):
         object.__setattr__(self, "delta_theta", number("delta_theta", self.delta_theta, low=0.0,
@@ -75,6 +87,13 @@ class TuningRule:
         object.__setattr__(self, "disturbance_fraction",
                            number("disturbance_fraction", self.disturbance_fraction, low=0.0,
                                   error=InvalidGain))
+        for name in ("bandwidth_scale", "boundary_scale"):
+            object.__setattr__(self, name, number(name, getattr(self, name), low=0.0,
+                                                  low_open=True, error=InvalidGain))
+
+    def as_dict(self) -> dict:
+        """{field: value} (JSON- and TOML-friendly floats)."""
+        return {f.name: float(getattr(self, f.name)) for f in dataclasses.fields(self)}
 
 
 DEFAULT_RULE = TuningRule()
@@ -95,6 +114,7 @@ class Tuning(NamedTuple):
         rate: L_i = ωn D_i, bound on the disturbance's rate [rad/s³].
         delta_theta: Δθ_sat [rad].
         observer_ratio: ωo / ωc.
+        boundary_scale: Φ / Φ_balance of the sliding modes.
     """
 
     omega_n: float
@@ -108,6 +128,7 @@ class Tuning(NamedTuple):
     rate: np.ndarray
     delta_theta: float
     observer_ratio: float
+    boundary_scale: float = 1.0
 
 
 def known_limits(model) -> np.ndarray:
@@ -125,17 +146,20 @@ def known_limits(model) -> np.ndarray:
 
 
 def tune(model, rule: TuningRule = DEFAULT_RULE) -> Tuning:
-    """Apply the rule to ``model`` (the controller's nominal model) at its home pose."""
+    """Apply the rule to ``model`` (the controller's nominal model) at its home pose.
+
+    ωn = bandwidth_scale · minᵢ √(τmax,i / (Mii Δθsat)) [rad/s] (module docstring).
+    """
     M = np.asarray(model.mass_matrix(np.asarray(model.home)), dtype=float)
     inertia = np.diag(M).copy()
     tau = known_limits(model)
-    omega = float(np.sqrt(tau / (inertia * rule.delta_theta)).min())
+    omega = float(np.sqrt(tau / (inertia * rule.delta_theta)).min()) * rule.bandwidth_scale
     disturbance = np.abs(np.linalg.inv(M)) @ (rule.disturbance_fraction * tau)
     return Tuning(omega_n=omega, zeta=rule.zeta, inertia=inertia, tau_max=tau,
                   kp=inertia * omega ** 2, kd=2.0 * rule.zeta * inertia * omega,
                   disturbance=disturbance, eta=omega ** 2 * rule.delta_theta,
                   rate=omega * disturbance, delta_theta=rule.delta_theta,
-                  observer_ratio=rule.observer_ratio)
+                  observer_ratio=rule.observer_ratio, boundary_scale=rule.boundary_scale)
 
 
 def ftbceso_bandwidth(model, gains) -> float:
