@@ -1,13 +1,21 @@
 """Gain tuning by an evolutionary optimiser over the compiled simulator.
 
-:func:`tune` searches the gains of one controller (BC, BCESO or FTBCESO) on one
+:func:`tune` searches the gains of one registered controller on one
 scenario with SciPy's differential evolution (an evolutionary optimiser, as
 the paper's genetic algorithm), evaluating each generation's whole population
 split across ``workers`` processes (one compiled
 :func:`~ftc_pin.sim.simulator.simulate` per candidate).
 
-**Decision variables** (:func:`default_space`): log10 multipliers of the base
-gains' K10, K20 (every controller), K11, K21 (FTBCESO), the ESO bandwidth ω
+:func:`tune_on_samples` searches one controller's gains on a *set* of sampled scenarios
+(a campaign's samples) with the same optimiser, for a fixed budget of candidate evaluations;
+:mod:`ftc_pin.studies.tuned_league` tunes every controller that way and compares them on
+held-out samples (docs/baselines.md, "Tuned against tuned").
+
+**Decision variables** (:func:`default_space`): each controller declares its own
+(:mod:`ftc_pin.control.tuning_space`). A baseline's are log10 multipliers of its tuning rule's
+constants, a decade either way (ωn, ζ, the observer ratio, the disturbance fraction, the
+boundary layer), written to the GainSet as that controller's rule. The paper's three: log10
+multipliers of the base gains' K10, K20 (every controller), K11, K21 (FTBCESO), the ESO bandwidth ω
 (BCESO, FTBCESO) and the funnel's μ∞ and κf, in [−1, 1] (μ∞, κf: [−0.6, 0.6],
 μ∞ < μ0 / 2), and β ∈ [0.2, 0.9] (FTBCESO). A per-joint gain keeps its shape
 across joints (one multiplier scales it), so the inertia-normalised gains of
@@ -39,95 +47,46 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
 from ftc_pin._outputs import write_text
 from ftc_pin._validation import number
-from ftc_pin.control.backstepping import PAPER_CONTROLLERS
 from ftc_pin.control.funnel import Funnel
 from ftc_pin.control.gains import GainSet
+from ftc_pin.control.registry import import_laws, law_modules, tuning_space
+from ftc_pin.control.tuning_space import TunedGain, TuningVariable
 from ftc_pin.exceptions import InvalidParameter, RunFailed
 from ftc_pin.sim.outcome import run_outcome
 from ftc_pin.sim.scenario import Scenario
 
 logger = logging.getLogger(__name__)
 
-_GAIN_FIELDS = ("k10", "k20", "k11", "k21", "eso_bandwidth")
-_FUNNEL_FIELDS = ("mu_inf", "decay")
 
 
-@dataclass(frozen=True)
-class TunedGain:
-    """One decision variable.
+def default_space(controller: str, base: GainSet) -> tuple[TuningVariable, ...]:
+    """The decision variables ``controller`` declares around ``base`` (its registered space).
 
-    Attributes:
-        name: a GainSet field (k10, k20, k11, k21, eso_bandwidth, beta) or a
-            Funnel field (mu_inf, decay).
-        low, high: bounds of the variable.
-        log_scale: the variable is log10 of a multiplier of the base value
-            (else it is the value itself).
+    The paper's three: the GainSet space of the module docstring; a baseline: multipliers of
+    its tuning rule's constants (:mod:`ftc_pin.control.tuning_space`).
+
+    Raises:
+        InvalidParameter: unknown controller, or one that declares no tuning space.
     """
-
-    name: str
-    low: float
-    high: float
-    log_scale: bool = True
-
-    def __post_init__(self):
-        if self.name not in _GAIN_FIELDS + _FUNNEL_FIELDS + ("beta",):
-            raise InvalidParameter(f"cannot tune '{self.name}'; choose from "
-                                   + ", ".join(_GAIN_FIELDS + _FUNNEL_FIELDS + ("beta",)) + ".")
-        if not (np.isfinite(self.low) and np.isfinite(self.high) and self.low < self.high):
-            raise InvalidParameter(f"bounds of {self.name} must be finite with low < high, "
-                                   f"got ({self.low}, {self.high}).")
+    return tuning_space(controller).variables(base)
 
 
-def default_space(controller: str, base: GainSet) -> tuple[TunedGain, ...]:
-    """The decision variables for ``controller`` (module docstring)."""
-    kind = str(controller).lower()
-    if kind not in PAPER_CONTROLLERS:
-        raise InvalidParameter(f"cannot tune '{controller}': the gain space is the paper's; "
-                               "choose one of " + ", ".join(PAPER_CONTROLLERS) + ".")
-    f = base.funnel
-    mu_hi = min(0.6, math.log10(0.5 * f.mu0 / f.mu_inf))
-    space = [TunedGain("k10", -1.0, 1.0), TunedGain("k20", -1.0, 1.0)]
-    if kind == "ftbceso":
-        for name in ("k11", "k21"):
-            if np.all(np.asarray(getattr(base, name)) > 0):
-                space.append(TunedGain(name, -1.0, 1.0))
-        space.append(TunedGain("beta", 0.2, 0.9, log_scale=False))
-    if kind != "bc":
-        space.append(TunedGain("eso_bandwidth", -1.0, 1.0))
-    if mu_hi > -0.6:
-        space.append(TunedGain("mu_inf", -0.6, mu_hi))
-    space.append(TunedGain("decay", -0.6, 0.6))
-    return tuple(space)
+def apply(base: GainSet, space: Sequence[TuningVariable], x, *,
+          controller: str = "ftbceso") -> GainSet:
+    """The GainSet at decision vector ``x`` of ``controller``'s space (the start vector: ``base``)."""
+    return tuning_space(controller).apply(base, space, x)
 
 
-def apply(base: GainSet, space: Sequence[TunedGain], x) -> GainSet:
-    """The GainSet at decision vector ``x`` (x = 0 for every log-scale variable is ``base``)."""
-    gains: dict[str, Any] = {}      # GainSet fields
-    funnel: dict[str, float] = {}   # Funnel fields
-    for var, xi in zip(space, np.asarray(x, dtype=float)):
-        if var.name in _FUNNEL_FIELDS:
-            funnel[var.name] = float(getattr(base.funnel, var.name)) * 10.0 ** float(xi)
-        elif var.name == "beta":
-            gains["beta"] = float(xi) if not var.log_scale else base.beta * 10.0 ** float(xi)
-        else:
-            value = np.asarray(getattr(base, var.name), dtype=float)
-            gains[var.name] = value * 10.0 ** float(xi) if var.log_scale else np.full_like(
-                value, float(xi))
-    if funnel:
-        gains["funnel"] = dataclasses.replace(base.funnel, **funnel)
-    return dataclasses.replace(base, **gains)
-
-
-def start_vector(base: GainSet, space: Sequence[TunedGain]) -> np.ndarray:
-    """The optimiser vector x of the base gains."""
-    return np.array([float(base.beta) if (v.name == "beta" and not v.log_scale) else 0.0
-                     for v in space])
+def start_vector(base: GainSet, space: Sequence[TuningVariable], *,
+                 controller: str = "ftbceso") -> np.ndarray:
+    """The optimiser vector x of the base gains (0 for every log-scale variable)."""
+    return tuning_space(controller).start(base, space)
 
 
 def funnel_bound(funnel: Funnel, scenario: Scenario, nv: int) -> float:
@@ -206,7 +165,7 @@ class TuneResult:
 
 def tune(source, scenario: Scenario, base: GainSet, *, controller: str = "ftbceso",
          generations: int = 8, popsize: int = 3, seed: int = 0, workers: int = 1,
-         payload: float = 0.0, space: Sequence[TunedGain] | None = None,
+         payload: float = 0.0, space: Sequence[TuningVariable] | None = None,
          progress: Callable[[int, float], None] | None = None) -> TuneResult:
     """Tune ``controller``'s gains on ``scenario`` (objective and variables: module docstring).
 
@@ -214,7 +173,7 @@ def tune(source, scenario: Scenario, base: GainSet, *, controller: str = "ftbces
         source: the arm (:class:`~ftc_pin.campaign.RobotSource`).
         scenario: the scenario every candidate runs.
         base: the gains to start from (the search's first candidate).
-        controller: "bc", "bceso" or "ftbceso".
+        controller: a registered controller with a tuning space (every shipped one).
         generations: differential-evolution generations after the initial population.
         popsize: population = popsize × number of variables (SciPy's convention).
         seed: optimiser seed.
@@ -231,10 +190,11 @@ def tune(source, scenario: Scenario, base: GainSet, *, controller: str = "ftbces
     from scipy.optimize import differential_evolution
 
     kind = str(controller).lower()
-    space = tuple(space) if space is not None else default_space(kind, base)
+    variables = tuple(space) if space is not None else default_space(kind, base)
+    space = variables
     if int(generations) < 0 or int(popsize) < 1:
         raise InvalidParameter("generations must be >= 0 and popsize >= 1.")
-    x0 = start_vector(base, space)
+    x0 = start_vector(base, space, controller=kind)
     bounds = [(v.low, v.high) for v in space]
     pool = None
     if workers > 1:
@@ -247,7 +207,7 @@ def tune(source, scenario: Scenario, base: GainSet, *, controller: str = "ftbces
     statuses: dict[str, int] = {}
 
     def evaluate(xs: np.ndarray) -> list:
-        gains = [apply(base, space, x) for x in xs]
+        gains = [apply(base, space, x, controller=kind) for x in xs]
         count[0] += len(gains)
         if pool is None:
             out = _evaluate((source, scenario, kind, payload, gains))
@@ -290,7 +250,8 @@ def tune(source, scenario: Scenario, base: GainSet, *, controller: str = "ftbces
     # The metrics of the best and of the start (two more runs); keep the start if the search
     # found nothing better.
     best, base_r = _evaluate((source, scenario, kind, payload,
-                              [apply(base, space, best_x), apply(base, space, x0)]))
+                              [apply(base, space, best_x, controller=kind),
+                               apply(base, space, x0, controller=kind)]))
     for r in (best, base_r):
         statuses[r[2]] = statuses.get(r[2], 0) + 1
     if base_r[0] <= best[0]:
@@ -302,11 +263,233 @@ def tune(source, scenario: Scenario, base: GainSet, *, controller: str = "ftbces
                         "written. Check the start gains with `ftc-pin simulate` on this arm and "
                         "scenario (effort limits, duration), then tune again.")
     wall = time.perf_counter() - start
-    return TuneResult(gains=apply(base, space, best_x), objective=float(best[0]),
+    return TuneResult(gains=apply(base, space, best_x, controller=kind), objective=float(best[0]),
                       metrics=best[1] or {}, base_objective=float(base_r[0]),
                       base_metrics=base_r[1] or {}, controller=kind, space=space, x=best_x,
                       evaluations=count[0], generations=int(result.nit), wall_time=wall,
                       history=history)
+
+
+# ------------------------------------------------------- tuning on a sample set
+
+
+def set_objective(values: Sequence[float]) -> float:
+    """J of a candidate on a sample set: the mean of its runs' J (:func:`objective`).
+
+    Every sample counts alike; a divergence on one sample (10 B + 10⁶) outweighs any number of
+    funnel exits elsewhere, and an exit any in-funnel ISE.
+    """
+    v = np.asarray(values, dtype=float)
+    return float(v.mean()) if v.size else math.inf
+
+
+def _sample_cases(campaign, robot) -> list:
+    """[(scenario, plant or None) | None] of every sample of ``campaign`` (None: set-up failed)."""
+    cases: list = []
+    for i in range(campaign.runs):
+        s = campaign.sample(i)
+        try:
+            scenario = campaign.scenario_for(s, robot)
+            plant = campaign.robot.plant(s.payload_kg, campaign.mujoco)
+        except Exception as exc:  # noqa: BLE001 - that sample counts as a failed run for all
+            logger.warning("tuning sample %d cannot be set up: %s", s.id, exc)
+            cases.append(None)
+            continue
+        cases.append((scenario, None if plant is robot else plant))
+    return cases
+
+
+def _evaluate_on_samples(task) -> list[tuple[float, dict]]:
+    """Candidates on every sample of a campaign: [(J_set, {status: runs})] (module level: picklable)."""
+    campaign, kind, gains_list = task
+    import_laws(law_modules((kind,)))
+    robot = campaign.robot.load()
+    cases = _sample_cases(campaign, robot)
+    out: list[tuple[float, dict]] = []
+    for g in gains_list:
+        statuses: dict[str, int] = {}
+        try:
+            controller = g.controller(kind, robot)
+        except InvalidParameter:
+            out.append((1e12, {"error": len(cases)}))
+            continue
+        values = []
+        for case in cases:
+            if case is None:
+                bound = funnel_bound(g.funnel, campaign.scenario, robot.nv)
+                values.append(10.0 * bound + 1e6)
+                statuses["error"] = statuses.get("error", 0) + 1
+                continue
+            scenario, plant = case
+            o = run_outcome(controller, scenario, plant)
+            values.append(objective(o, funnel_bound(g.funnel, scenario, robot.nv)))
+            statuses[o.status] = statuses.get(o.status, 0) + 1
+        out.append((set_objective(values), statuses))
+    return out
+
+
+@dataclass
+class SampleTuneResult:
+    """The outcome of :func:`tune_on_samples`.
+
+    Attributes:
+        controller: the tuned controller.
+        gains: the best GainSet found (the base when nothing beat it).
+        objective: its J on the sample set (:func:`set_objective`).
+        base_objective: the base gains' J on the same set (the first candidate).
+        space: the decision variables; x: the best vector; x0: the base's.
+        evaluations: candidates evaluated (the budget spent; each is ``samples`` runs).
+        population, generations: the optimiser's population and generations after the first.
+        samples: runs per candidate; sample_seed: the campaign seed of the set.
+        seed: the optimiser's seed.
+        statuses: run statuses over all evaluations ({"ok": n, "diverged": n, "error": n}).
+        wall_time: seconds; history: best J so far after each generation.
+    """
+
+    controller: str
+    gains: GainSet
+    objective: float
+    base_objective: float
+    space: tuple
+    x: np.ndarray
+    x0: np.ndarray
+    evaluations: int
+    population: int
+    generations: int
+    samples: int
+    sample_seed: int
+    seed: int
+    statuses: dict
+    wall_time: float
+    history: list = field(default_factory=list)
+
+    def summary(self) -> dict:
+        """A JSON-ready dict (objectives, budget, statuses, history, the best x and gains)."""
+        return {"controller": self.controller, "objective": self.objective,
+                "base_objective": self.base_objective, "evaluations": self.evaluations,
+                "runs": self.evaluations * self.samples, "population": self.population,
+                "generations": self.generations, "samples": self.samples,
+                "sample_seed": self.sample_seed, "optimiser_seed": self.seed,
+                "statuses": dict(self.statuses), "wall_time_s": self.wall_time,
+                "history": self.history, "x": [float(v) for v in self.x],
+                "space": [dataclasses.asdict(v) for v in self.space],
+                "gains": self.gains.as_dict()}
+
+
+#: the smallest population SciPy's differential evolution takes as an initial array
+MIN_POPULATION = 5
+
+
+def tune_on_samples(campaign, base: GainSet, *, controller: str, budget: int,
+                    population: int = 8, seed: int = 0, space: Sequence[TuningVariable] | None = None,
+                    executor=None, workers: int = 1,
+                    progress: Callable[[int, float], None] | None = None) -> SampleTuneResult:
+    """Tune ``controller`` on every sample of ``campaign`` for a budget of candidate evaluations.
+
+    The optimiser is :func:`tune`'s (SciPy's differential evolution, deferred updating, no
+    polish, no early stop by tolerance) with a population of ``population`` candidates whatever
+    the number of variables, so that ``budget`` — candidates evaluated, each on every sample —
+    is the same for every controller: the initial population (the base setting x0 first, the
+    rest a Latin hypercube of the box drawn with ``seed``) and ⌊budget / population⌋ − 1
+    generations. The result is the best candidate evaluated (ties: the earliest, so the base
+    unless something beat it).
+
+    Args:
+        campaign: a :class:`~ftc_pin.campaign.campaign.Campaign` whose samples are the tuning
+            set (its ``runs`` samples of its ``seed``; its gains are not used).
+        base: the start gains (x0).
+        controller: a registered controller with a tuning space.
+        budget: candidate evaluations (≥ 2 × population: at least one generation).
+        population: candidates per generation (≥ 5).
+        seed: the optimiser's seed (its Latin hypercube and its mutations).
+        space: decision variables (default: the controller's declared space).
+        executor: a ``concurrent.futures`` executor to spread each generation over, or None.
+        workers: without an executor, > 1 starts a process pool of that size for this call.
+        progress: called with (generation, best J) after each generation.
+
+    Raises:
+        InvalidParameter: a bad budget or population.
+        RunFailed: no candidate's runs all finished (nothing to return).
+    """
+    from scipy.optimize import differential_evolution
+    from scipy.stats import qmc
+
+    kind = str(controller).lower()
+    population = number("population", population, low=MIN_POPULATION, integer=True)
+    budget = number("budget", budget, low=2 * population, integer=True)
+    seed = number("seed", seed, low=0, integer=True)
+    workers = number("workers", workers, low=1, integer=True)
+    space = tuple(space) if space is not None else default_space(kind, base)
+    generations = budget // population - 1
+    lows = np.array([v.low for v in space])
+    highs = np.array([v.high for v in space])
+    x0 = start_vector(base, space, controller=kind)
+    init = lows + qmc.LatinHypercube(d=len(space), seed=seed).random(population) * (highs - lows)
+    init[0] = x0
+    own_pool = None
+    if executor is None and workers > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        own_pool = executor = ProcessPoolExecutor(
+            max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+    parts = workers if executor is not None else 1
+    count = [0]
+    statuses: dict[str, int] = {}
+    best: list = [math.inf, x0, None]        # J, x, gains
+    base_j = [math.nan]
+
+    def evaluate(xs: np.ndarray) -> np.ndarray:
+        gains = [apply(base, space, x, controller=kind) for x in xs]
+        if executor is None:
+            out = _evaluate_on_samples((campaign, kind, gains))
+        else:
+            split = [p for p in np.array_split(np.arange(len(gains)), parts) if p.size]
+            out = []
+            for part in executor.map(_evaluate_on_samples,
+                                     [(campaign, kind, [gains[i] for i in p]) for p in split]):
+                out.extend(part)
+        for x, g, (j, st) in zip(xs, gains, out):
+            if count[0] == 0:
+                base_j[0] = j                # the first candidate of all is x0
+            count[0] += 1
+            for k, n in st.items():
+                statuses[k] = statuses.get(k, 0) + n
+            if j < best[0]:
+                best[:] = [j, np.array(x, dtype=float), g]
+        return np.array([r[0] for r in out])
+
+    def batched(xt: np.ndarray) -> np.ndarray:   # SciPy's vectorized call: x of shape (N, S)
+        xs = np.atleast_2d(xt.T) if xt.ndim == 2 else xt[None, :]
+        return evaluate(xs)
+
+    history: list = []
+    start = time.perf_counter()
+
+    def callback(xk, convergence=None):
+        history.append(best[0])
+        if progress is not None:
+            progress(len(history), best[0])
+
+    try:
+        differential_evolution(batched, list(zip(lows, highs)), init=init, popsize=1,
+                               maxiter=int(generations), seed=seed, vectorized=True,
+                               updating="deferred", polish=False, tol=0.0, atol=0.0,
+                               callback=callback)
+    finally:
+        if own_pool is not None:
+            own_pool.shutdown()
+    if best[2] is None or not math.isfinite(best[0]) or best[0] >= 1e12:
+        seen = ", ".join(f"{n} {k}" for k, n in sorted(statuses.items()))
+        raise RunFailed(f"tuning {kind} on {campaign.runs} samples found no gains that run "
+                        f"({count[0]} candidates; runs: {seen}); check the start gains with "
+                        "`ftc-pin campaign` on this arm, then tune again.")
+    return SampleTuneResult(controller=kind, gains=best[2], objective=float(best[0]),
+                            base_objective=float(base_j[0]), space=space, x=best[1], x0=x0,
+                            evaluations=count[0], population=population,
+                            generations=int(generations), samples=campaign.runs,
+                            sample_seed=campaign.seed, seed=seed, statuses=statuses,
+                            wall_time=time.perf_counter() - start, history=history)
 
 
 # -------------------------------------------------------------------- TOML out
@@ -330,9 +513,10 @@ def _toml_value(v) -> str:
 
 
 def gains_toml(gains: GainSet, comment: str = "") -> str:
-    """``[gains]`` and ``[gains.funnel]`` tables that scenario files load (scenario_file.py)."""
+    """``[gains]``, ``[gains.funnel]`` (and ``[gains.rules.NAME]``) tables scenario files load."""
     d = gains.as_dict()
     funnel = d.pop("funnel")
+    rules = d.pop("rules", {})
     funnel["exit_margin"] = float(gains.funnel.exit_margin)
     lines = [f"# {line}" for line in comment.splitlines()] if comment else []
     lines.append("[gains]")
@@ -340,6 +524,10 @@ def gains_toml(gains: GainSet, comment: str = "") -> str:
     lines.append("")
     lines.append("[gains.funnel]")
     lines += [f"{k} = {_toml_value(v)}" for k, v in funnel.items()]
+    for name, rule in rules.items():     # a baseline's tuned rule: [gains.rules.NAME]
+        lines.append("")
+        lines.append(f"[gains.rules.{name}]")
+        lines += [f"{k} = {_toml_value(v)}" for k, v in rule.items()]
     return "\n".join(lines) + "\n"
 
 
@@ -352,5 +540,6 @@ def write_gains_toml(gains: GainSet, path, comment: str = "") -> Path:
 
 
 
-__all__ = ["TuneResult", "TunedGain", "apply", "default_space", "funnel_bound", "gains_toml",
+__all__ = ["MIN_POPULATION", "SampleTuneResult", "TuneResult", "TunedGain", "TuningVariable",
+           "set_objective", "tune_on_samples", "apply", "default_space", "funnel_bound", "gains_toml",
            "objective", "start_vector", "tune", "write_gains_toml"]
