@@ -227,3 +227,15 @@ def test_cli_comparison_writes_the_league_with_provenance_and_keeps_foreign_file
     assert main(argv + ["--force"]) == 2                    # a file ftc_pin did not write
     assert "never replaces" in capsys.readouterr().err
     assert (out / "tuned" / "ctc.toml").read_text() == "mine"
+
+
+def test_cli_single_mode_tunes_a_baseline_into_a_loadable_rule(tmp_path):
+    """`tune --controller pdg` writes [gains.rules.pdg]; simulate --scenario reads it back."""
+    out = tmp_path / "pdg.toml"
+    assert main(["tune", "--paper", "--duration", "0.3", "--controller", "pdg",
+                 "--generations", "1", "--popsize", "2", "--out", str(out), "--quiet"]) == 0
+    assert "[gains.rules.pdg]" in out.read_text()
+    summary = json.loads(out.with_suffix(".json").read_text())
+    _, gains = load_scenario_file(out, SHORT, PAPER_GAINS)
+    assert summary["controller"] == "pdg" and summary["gains"] == gains.as_dict()
+    assert summary["objective"] <= summary["base_objective"]
