@@ -46,8 +46,8 @@ def _cmd_single(args) -> int:
 
     controller = args.controller or "ftbceso"
     # the gains and their summary beside them: one declared pair, checked before any run
-    toml_path = output_file(args.out or "out/tuned_gains.toml", "--out", suffixes=(".toml",),
-                            force=True)
+    toml_path = output_file("out/tuned_gains.toml" if args.out is None else args.out, "--out",
+                            suffixes=(".toml",), force=True)
     json_path = output_file(toml_path.with_suffix(".json"), "the summary beside --out",
                             suffixes=(".json",), force=True)
     folder = OutputFolder(toml_path.parent, command="tune", names=(toml_path.name, json_path.name),
@@ -115,7 +115,7 @@ def _cmd_compare(args) -> int:
     for n in names:                       # every one must declare a tuning space
         tuning_space(n)
     settings = TunedLeagueSettings(controllers=names, optimiser_seed=args.seed, **values)
-    folder = OutputFolder(args.out or "out/tuned", command="tune",
+    folder = OutputFolder("out/tuned" if args.out is None else args.out, command="tune",
                           names=output_names(settings.controllers), force=args.force)
     source, model, scenario, gains = arm_from_args(args)
     check_run_memory(scenario, model, runs_held=args.workers)
