@@ -27,7 +27,7 @@ Two kinds of spaces ship:
 
 Variables flagged ``funnel`` change the funnel — the output constraint every controller is
 measured against, not a property of one law. A comparison of tuned controllers
-(:func:`ftc_pin.studies.tune.tune_against_tuned`) leaves them out, so that no controller wins
+(:func:`ftc_pin.studies.tuned_league.tune_against_tuned`) leaves them out, so that no controller wins
 by relaxing its own specification.
 """
 
