@@ -29,6 +29,8 @@ from ftc_pin.studies.tuned_league import (
 
 SHORT = paper_scenario(duration=0.6, metrics_window=(0.2, 0.6))
 BASELINES = ("pdg", "ctc", "ladrc", "smc", "stsmc", "nftsm")
+#: the shipped controllers (a test may have registered a toy law beside them)
+SHIPPED = ("bc", "bceso", "ftbceso") + BASELINES
 
 
 def _params_equal(a, b) -> bool:
@@ -38,7 +40,8 @@ def _params_equal(a, b) -> bool:
 
 def test_every_shipped_controller_declares_a_space_without_the_funnel_for_comparisons():
     """All nine are tunable; the comparison drops exactly the variables that move the funnel."""
-    for name in controller_names():
+    assert set(SHIPPED) <= set(controller_names())
+    for name in SHIPPED:
         declared = tuning_space(name).variables(PAPER_GAINS)
         kept = comparison_space(name, PAPER_GAINS)
         assert kept and all(not v.funnel for v in kept)
@@ -49,7 +52,7 @@ def test_every_shipped_controller_declares_a_space_without_the_funnel_for_compar
 def test_x0_rebuilds_the_default_controller_bit_for_bit(two_link_urdf_model):
     """At the start vector every controller's packed law parameters and a run equal the default's."""
     m = two_link_urdf_model
-    for name in controller_names():
+    for name in SHIPPED:
         space = tuning_space(name)
         variables = comparison_space(name, PAPER_GAINS)
         g0 = space.apply(PAPER_GAINS, variables, space.start(PAPER_GAINS, variables))
@@ -169,7 +172,7 @@ def test_a_diverging_candidate_scores_badly_and_the_search_goes_on():
 
 def test_a_controller_without_a_space_is_refused_with_the_tunable_ones():
     """Registering without tuning_space is allowed; tuning it is an InvalidParameter naming why."""
-    from tests import toy_law  # noqa: F401 - registers toy_pd
+    import toy_law  # noqa: F401 - registers toy_pd (imported as test_controller_port does)
 
     with pytest.raises(InvalidParameter, match="declares no tuning space.*tunable: bc"):
         tuning_space("toy_pd")
