@@ -43,7 +43,8 @@ implementation needs.
 ε1 ≈ 4 e1/((σ1 + σ2) μ) and ε2 ≈ 2 e2/ρ2, so k1 = ωn (σ1 + σ2) μ∞ / 4 gives the outer loop the
 bandwidth ωn on the steady funnel (less while μ is wide), and k2 = M_ii ωn ρ2,∞ gives the inner
 loop 2ωn (the usual two-to-one separation of backstepping loops); ρ2,∞ = ωn μ∞ [rad/s], the
-velocity scale of a steady-funnel error at bandwidth ωn; l = the funnel's decay. out[1] = ε1.
+velocity scale of a steady-funnel error at bandwidth ωn; l = the funnel's decay. ``ftc-pin
+tune`` moves ωn's multiplier and ρ2,∞'s (:data:`TUNING_SPACE`). out[1] = ε1.
 """
 
 from __future__ import annotations
@@ -56,10 +57,11 @@ import numpy as np
 
 from ftc_pin._numba import njit
 from ftc_pin.control.baselines._common import as_list, baseline_controller, joint_gain
-from ftc_pin.control.baselines.tuning_rule import tune
+from ftc_pin.control.baselines.tuning_rule import DEFAULT_RULE, TuningRule, tune
 from ftc_pin.control.funnel import MU
 from ftc_pin.control.port import register_kernel
 from ftc_pin.control.registry import register_controller
+from ftc_pin.control.tuning_space import RuleSpace, decade
 
 #: |ξ| is clipped here (module docstring, departure 2)
 XI_MAX = 1.0 - 1e-9
@@ -131,24 +133,32 @@ def ppc_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev
 register_kernel(PrescribedPerformanceParams, ppc_law)
 
 
-def default_gains(model, funnel) -> PrescribedPerformanceGains:
-    """k1, k2, ρ2,∞, l from the rule's ωn and the funnel (module docstring)."""
-    rule = tune(model)
+def default_gains(model, funnel, rule: TuningRule = DEFAULT_RULE) -> PrescribedPerformanceGains:
+    """k1, k2, ρ2,∞, l from ``rule``'s ωn and the funnel (module docstring).
+
+    ``rule.boundary_scale`` multiplies ρ2,∞ (the velocity funnel's final width: PPC's
+    counterpart of a sliding mode's boundary layer; 1 by default).
+    """
+    r = tune(model, rule)
     s1, s2 = funnel.sigmas(model.nv)
-    rho_inf = rule.omega_n * funnel.mu_inf
+    rho_inf = r.omega_n * funnel.mu_inf * r.boundary_scale
     return PrescribedPerformanceGains(
-        k1=rule.omega_n * (s1 + s2) * funnel.mu_inf / 4.0,
-        k2=rule.inertia * rule.omega_n * rho_inf, rho_inf=rho_inf, decay=funnel.decay,
+        k1=r.omega_n * (s1 + s2) * funnel.mu_inf / 4.0,
+        k2=r.inertia * r.omega_n * rho_inf, rho_inf=rho_inf, decay=funnel.decay,
         sigma_lower=s1, sigma_upper=s2)
 
 
 def build(model, gains, recovery):
-    """PPC with the default rule's gains on the GainSet's funnel (:func:`default_gains`)."""
-    params = default_gains(model, gains.funnel).pack(model.nv)
+    """PPC with the rule's gains (the GainSet's rule for "ppc") on its funnel."""
+    params = default_gains(model, gains.funnel, gains.rule_for("ppc")).pack(model.nv)
     return baseline_controller(model, gains, recovery, name="ppc", params=params, state_rows=2,
                                settings=as_list(params))
 
 
+#: what ``ftc-pin tune`` moves: ωn's multiplier and ρ2,∞'s, a decade either way of the rule
+TUNING_SPACE = RuleSpace("ppc", (decade("bandwidth_scale"), decade("boundary_scale")))
+
 register_controller("ppc", build, summary="prescribed performance, low-complexity, no observer",
+                    tuning_space=TUNING_SPACE,
                     reference="Bechlioulis & Rovithakis, Automatica 50(4), 2014; "
                               "IEEE TAC 53(9), 2008")
