@@ -55,6 +55,8 @@ import numpy as np
 from ftc_pin.campaign.source import RobotSource
 from ftc_pin.campaign.spec import FAULT_CLASSES, CampaignSpec, Sample, choice_draw, uniform_draw
 from ftc_pin.campaign.table import (
+    DIAGNOSIS_COLUMNS,
+    FAILED_DIAGNOSIS,
     FAULT_COLUMNS,
     METRIC_COLUMNS,
     RECOVERY_LIMIT,
@@ -64,6 +66,7 @@ from ftc_pin.control.gains import GainSet
 from ftc_pin.control.registry import controller_names, import_laws, law_modules
 from ftc_pin.exceptions import InvalidParameter, ResourceLimit
 from ftc_pin.plant.disturbances import ExternalForce
+from ftc_pin.sim.diagnosis import diagnosis_score
 from ftc_pin.sim.fault_metrics import funnel_resets, lost_joints, position_range_exits, recovery_time
 from ftc_pin.sim.outcome import RunOutcome, failed_outcome, run_outcome
 from ftc_pin.sim.scenario import Scenario
@@ -264,7 +267,7 @@ class Campaign:
                  "force_n", "force_onset"]
                 + [f"e0_{n}" for n in self.joint_names]
                 + ["status", "diverged", "diverged_at"] + list(METRIC_COLUMNS)
-                + list(FAULT_COLUMNS) + ["error"])
+                + list(FAULT_COLUMNS) + list(DIAGNOSIS_COLUMNS) + ["error"])
 
     def run_samples(self, sample_ids: Sequence[int]) -> list[dict]:
         """Run samples, each with every controller; their rows.
@@ -309,10 +312,14 @@ class Campaign:
             row.update(_failed_metrics())
             row.update(funnel_resets=0, recovery_time=None, recovered=False,
                        lost_joints="", left_position_range="")
+            row.update(FAILED_DIAGNOSIS)
             return row
         m = outcome.metrics.as_dict()
         row.update({k: m[k] for k in METRIC_COLUMNS})
         row.update(self._fault_columns(s, outcome.result))
+        joints = list(self.joint_names) if s.fault_joint == "all" else [s.fault_joint]
+        row.update(diagnosis_score(outcome.result.diagnoses, s.fault_kind, joints, s.fault_onset,
+                                   s.fault_end, s.fault_value))
         row.update(status=outcome.status, diverged=outcome.diverged,
                    diverged_at=outcome.diverged_at, error=outcome.message)
         return row

@@ -19,6 +19,7 @@ import numpy as np
 
 from ftc_pin._outputs import atomic_write, save_figure
 from ftc_pin.exceptions import CampaignError  # noqa: F401  (re-exported: ftc_pin.campaign.CampaignError)
+from ftc_pin.sim.diagnosis import SCORE_COLUMNS
 
 METRIC_COLUMNS = ("ise", "iae", "ise_deg", "iae_deg", "max_abs_error", "funnel_violations",
                    "funnel_violation_samples", "saturation_time", "control_effort",
@@ -31,10 +32,20 @@ METRIC_COLUMNS = ("ise", "iae", "ise_deg", "iae_deg", "max_abs_error", "funnel_v
 FAULT_COLUMNS = ("funnel_resets", "recovery_time", "recovered", "lost_joints",
                  "left_position_range")
 RECOVERY_LIMIT = 2.0    # [s] a transient fault counts as recovered within this
-INT_COLUMNS = {"sample", "seed", "funnel_violations", "funnel_violation_samples", "funnel_resets"}
+#: Diagnosis columns (:func:`ftc_pin.sim.diagnosis.diagnosis_score`): detected, detection delay
+#: [s], joints alarmed, isolation correct, kinds named, kind correct, |α̂ − α| (loss of
+#: effectiveness), false alarms.
+DIAGNOSIS_COLUMNS = SCORE_COLUMNS
+INT_COLUMNS = {"sample", "seed", "funnel_violations", "funnel_violation_samples", "funnel_resets",
+               "diag_false_alarms"}
 STR_COLUMNS = {"controller", "fault_kind", "fault_joint", "status", "error", "lost_joints",
-               "left_position_range"}
-BOOL_COLUMNS = {"diverged", "permanent", "recovered"}
+               "left_position_range", "diag_joints", "diag_kind"}
+BOOL_COLUMNS = {"diverged", "permanent", "recovered", "diag_detected", "diag_isolated",
+                "diag_kind_ok"}
+#: a diagnosis row of a run that could not start
+FAILED_DIAGNOSIS = {"diag_detected": False, "diag_delay": None, "diag_joints": "",
+                    "diag_isolated": False, "diag_kind": "", "diag_kind_ok": False,
+                    "diag_alpha_error": None, "diag_false_alarms": 0}
 
 
 
@@ -131,8 +142,37 @@ def summarize(rows: list, controllers: Sequence[str]) -> dict:
             "ise_p90": float(np.quantile(ise, 0.9)) if ise.size else None,
             "violation_rate": (float(np.mean([r["funnel_violations"] > 0 for r in ok]))
                                if ok else None),
+            "diagnosis": diagnosis_summary(rs),
         }
     return out
+
+
+def diagnosis_summary(rows: list) -> dict:
+    """The diagnoser over a controller's rows: rates, delays, α̂ errors and the confusion matrix.
+
+    ``confusion[injected][named]`` counts runs by the injected kind and the kind(s) the first
+    alarms named ("undetected" when none; "none" rows count false alarms only). Rates are over
+    the detected faults; the delay and |α̂ − α| are medians.
+    """
+    rows = [r for r in rows if "diag_detected" in r]
+    faulty = [r for r in rows if r["fault_kind"] != "none"]
+    detected = [r for r in faulty if r["diag_detected"]]
+    confusion: dict = {}
+    for r in faulty:
+        named = r["diag_kind"] if r["diag_detected"] else "undetected"
+        cell = confusion.setdefault(r["fault_kind"], {})
+        cell[named] = cell.get(named, 0) + 1
+    delays = [r["diag_delay"] for r in detected if r["diag_delay"] is not None]
+    alpha = [r["diag_alpha_error"] for r in detected if r["diag_alpha_error"] is not None]
+
+    def share(key):
+        return float(np.mean([bool(r[key]) for r in detected])) if detected else None
+    return {"faults": len(faulty), "detected": len(detected),
+            "isolated": share("diag_isolated"), "kind_correct": share("diag_kind_ok"),
+            "delay_median": float(np.median(delays)) if delays else None,
+            "alpha_error_median": float(np.median(alpha)) if alpha else None,
+            "false_alarm_runs": sum(int(r["diag_false_alarms"]) > 0 for r in rows),
+            "runs": len(rows), "confusion": confusion}
 
 
 def write_parquet(rows: list, columns: Sequence[str], path) -> Path:
@@ -208,7 +248,42 @@ def write_plots(rows: list, campaign, out_dir) -> list[Path]:
     paths.append(out / "violation_rate_vs_magnitude.png")
     save_figure(fig, paths[-1], dpi=120)
     plt.close(fig)
+    path = write_confusion(rows, campaign.controllers, out)
+    if path is not None:
+        paths.append(path)
     return paths
+
+
+def write_confusion(rows: list, controllers: Sequence[str], out: Path) -> Path | None:
+    """The diagnosis confusion matrix (injected kind × named kind), one panel per controller."""
+    import matplotlib.pyplot as plt
+
+    summaries = {k: diagnosis_summary([r for r in rows if r["controller"] == k])
+                 for k in controllers}
+    injected = sorted({i for s in summaries.values() for i in s["confusion"]})
+    if not injected:
+        return None
+    named = sorted({n for s in summaries.values() for c in s["confusion"].values() for n in c})
+    fig, axes = plt.subplots(1, len(controllers), figsize=(4.5 * len(controllers), 4),
+                             squeeze=False)
+    for ax, kind in zip(axes[0], controllers):
+        conf = summaries[kind]["confusion"]
+        grid = np.array([[conf.get(i, {}).get(n, 0) for n in named] for i in injected])
+        ax.imshow(grid, cmap="Blues")
+        for a in range(grid.shape[0]):
+            for b in range(grid.shape[1]):
+                ax.text(b, a, str(grid[a, b]), ha="center", va="center", fontsize=8)
+        ax.set_xticks(range(len(named)), [n.replace("_", " ") for n in named], rotation=60,
+                      ha="right", fontsize=7)
+        ax.set_yticks(range(len(injected)), [i.replace("_", " ") for i in injected], fontsize=7)
+        ax.set_title(f"{kind}: diagnosis", fontsize=9)
+        ax.set_xlabel("named", fontsize=8)
+        ax.set_ylabel("injected", fontsize=8)
+    fig.tight_layout()
+    path = out / "diagnosis_confusion.png"
+    save_figure(fig, path, dpi=120)
+    plt.close(fig)
+    return path
 
 
 def summary_text(rows: list, controllers: Sequence[str]) -> str:
@@ -222,9 +297,23 @@ def summary_text(rows: list, controllers: Sequence[str]) -> str:
         vr = "-" if d["violation_rate"] is None else f"{d['violation_rate']:.2f}"
         lines.append(f"{kind:10s}{d['runs']:6d}{d['ok']:6d}{d['diverged']:10d}{d['error']:7d}"
                      f"{med:>19s}{p90:>12s}{vr:>16s}")
+    for kind, d in s.items():
+        g = d["diagnosis"]
+        if not g["runs"]:
+            continue
+
+        def pct(x):
+            return "-" if x is None else f"{100 * x:.0f} %"
+        delay = "-" if g["delay_median"] is None else f"{1000 * g['delay_median']:.0f} ms"
+        alpha = "-" if g["alpha_error_median"] is None else f"{g['alpha_error_median']:.3f}"
+        lines.append(f"{kind} diagnosis: {g['detected']}/{g['faults']} faults detected, isolated "
+                     f"{pct(g['isolated'])}, kind {pct(g['kind_correct'])}, median delay "
+                     f"{delay}, median |α̂ − α| {alpha}, runs with a false alarm "
+                     f"{g['false_alarm_runs']}/{g['runs']}")
     return "\n".join(lines)
 
 
-__all__ = ["CampaignError", "METRIC_COLUMNS", "format_value", "parse_row", "read_table",
+__all__ = ["CampaignError", "DIAGNOSIS_COLUMNS", "METRIC_COLUMNS", "diagnosis_summary",
+           "format_value", "parse_row", "read_table",
            "repair_tail", "summarize", "summary_text", "write_parquet", "write_plots",
-           "write_rows"]
+           "write_confusion", "write_rows"]

@@ -97,6 +97,12 @@ class Recovery:
         reset_observer_on_exit: re-initialise the ESO at the measured state at a funnel exit.
         reset_diverged_observer: re-initialise an ESO whose state stops being finite while the
             plant's is finite (every controller), instead of ending the run.
+        accommodate_effectiveness: a joint the diagnoser (:mod:`ftc_pin.sim.diagnosis`) finds
+            with a loss of effectiveness or a bias gets (u − ũ̂)/α̂ within u_m, and the ESO the
+            torque expected to arrive (off by default: docs/recovery.md §7).
+        accommodate_lost_joint: a joint found locked or floating is taken out of the model the
+            healthy joints are controlled with (the reduced model) and out of the ESO's reset
+            trigger; back in when the diagnoser sees the fault clear (off by default).
     """
 
     consistent_exit: bool = True
@@ -106,10 +112,13 @@ class Recovery:
     damping: float = 10.0
     reset_observer_on_exit: bool = True
     reset_diverged_observer: bool = True
+    accommodate_effectiveness: bool = False
+    accommodate_lost_joint: bool = False
 
     def __post_init__(self):
         for name in ("consistent_exit", "saturate_command", "funnel_reset",
-                     "reset_observer_on_exit", "reset_diverged_observer"):
+                     "reset_observer_on_exit", "reset_diverged_observer",
+                     "accommodate_effectiveness", "accommodate_lost_joint"):
             if not isinstance(getattr(self, name), bool):
                 raise InvalidType(f"Recovery.{name} must be True or False, got "
                                   f"{getattr(self, name)!r}.")
@@ -126,7 +135,14 @@ class Recovery:
     def strict(cls) -> "Recovery":
         """The paper's literal law: every mechanism off."""
         return cls(consistent_exit=False, saturate_command=False, funnel_reset=False,
-                   damping=0.0, reset_observer_on_exit=False, reset_diverged_observer=False)
+                   damping=0.0, reset_observer_on_exit=False, reset_diverged_observer=False,
+                   accommodate_effectiveness=False, accommodate_lost_joint=False)
+
+    @classmethod
+    def accommodating(cls, **changes) -> "Recovery":
+        """The default mechanisms plus both accommodation mechanisms (docs/recovery.md §7)."""
+        return cls(**{"accommodate_effectiveness": True, "accommodate_lost_joint": True,
+                      **changes})
 
     @property
     def is_strict(self) -> bool:
@@ -142,7 +158,9 @@ class Recovery:
                 "funnel_reset": self.funnel_reset, "reset_margin": self.reset_margin,
                 "damping": self.damping,
                 "reset_observer_on_exit": self.reset_observer_on_exit,
-                "reset_diverged_observer": self.reset_diverged_observer}
+                "reset_diverged_observer": self.reset_diverged_observer,
+                "accommodate_effectiveness": self.accommodate_effectiveness,
+                "accommodate_lost_joint": self.accommodate_lost_joint}
 
 
 DEFAULT_RECOVERY = Recovery()

@@ -27,6 +27,12 @@ key                           shape           meaning
                                               (the sample of a funnel reset, if resets are on)
 ``saturated``                 (T, nv) bool    the law asked for |u_law| > u_m
 ============================  ==============  =====================================
+
+Optional keys (a result of ftc_pin ≥ issue 26; older files load without them), the fault
+diagnoser's records (:mod:`ftc_pin.sim.diagnosis`): ``residual`` (T, nv) the momentum
+residual's innovation ρ [N·m]; ``diagnosis_kind`` (T, nv) int8 the kind code (0: no alarm);
+``alpha_hat``, ``bias_hat`` (T, nv) the estimates α̂ and ũ̂ [N·m] (1 and 0 without an alarm).
+The diagnoses as events: ``metadata["diagnosis"]`` (:attr:`SimResult.diagnoses`).
 """
 
 from __future__ import annotations
@@ -148,6 +154,15 @@ class SimResult:
         d = self.metadata.get("divergence")
         return None if d is None else Divergence(float(d["t"]), str(d["joint"]),
                                                  str(d["quantity"]), str(d["message"]))
+
+    @property
+    def diagnoses(self) -> list[dict]:
+        """The fault diagnoses of the run, in time order.
+
+        ``metadata["diagnosis"]``: detection time, joint, kind, α̂, ũ̂, when cleared
+        (:class:`~ftc_pin.sim.diagnosis.DiagnosisEvent`).
+        """
+        return list(self.metadata.get("diagnosis") or [])
 
     def window_mask(self, t0: float, t1: float) -> np.ndarray:
         """Boolean mask of samples with t0 <= t <= t1 (a small tolerance on the grid)."""

@@ -52,6 +52,13 @@ from ftc_pin.exceptions import (
 from ftc_pin.model.protocol import ArmModel
 from ftc_pin.plant.actuators import Actuators, ActuatorTable
 from ftc_pin.plant.disturbances import force_window
+from ftc_pin.sim.diagnosis import (
+    DEFAULT_DIAGNOSIS,
+    DiagnosisPack,
+    DiagnosisSettings,
+    diagnosis_events,
+    diagnosis_pack,
+)
 from ftc_pin.sim.integrators import ButcherTableau, stage_matrix, tableau
 from ftc_pin.sim.layout import BAD_TORQUE, OK, StateLayout
 from ftc_pin.sim.model_kernels import integrates_itself
@@ -83,7 +90,8 @@ class RunInputs:
 
     Attributes:
         controller, plant, names, layout, scheme, actuators: the run's parts.
-        dims, law, switches, observer, environment, faults, funnel, reference, tableau: the
+        dims, law, switches, observer, environment, faults, diagnosis, funnel, reference,
+            tableau: the
             skeleton's named packs (:func:`~ftc_pin.sim.steps.run_steps`); the law's memory, the
             funnel's state and the fault memory are updated in place during the run.
         y0: the initial flat state.
@@ -101,6 +109,7 @@ class RunInputs:
     observer: ObserverPack
     environment: Environment
     faults: ActuatorTable
+    diagnosis: DiagnosisPack
     funnel: FunnelPack
     reference: ReferencePack
     tableau: Tableau
@@ -132,13 +141,18 @@ class Records:
         self.funnel_events = np.zeros(n + 1, dtype=np.int64)   # funnel_check's event bits
         self.observer_reset = np.zeros(n + 1, dtype=bool)
         self.saturated = np.zeros((n + 1, nv), dtype=bool)
+        self.residual = np.zeros((n + 1, nv))
+        self.diagnosis_kind = np.zeros((n + 1, nv), dtype=np.int8)
+        self.alpha_hat = np.ones((n + 1, nv))
+        self.bias_hat = np.zeros((n + 1, nv))
         self.done = -1          # the last step whose row is complete
 
     def pack(self) -> RecordPack:
         """The arrays as the skeleton fills them (the same arrays, not copies)."""
         return RecordPack(self.states, self.inside, self.e, self.z, self.u, self.tau,
                           self.disturbance, self.disturbance_estimate, self.mu,
-                          self.funnel_events, self.observer_reset, self.saturated)
+                          self.funnel_events, self.observer_reset, self.saturated,
+                          self.residual, self.diagnosis_kind, self.alpha_hat, self.bias_hat)
 
     def truncate(self, keep: int) -> None:
         """Keep rows 0..keep−1 (a diverged run)."""
@@ -150,7 +164,8 @@ class Records:
 def simulate(controller: Controller, scenario: Scenario, plant=None, *,
              progress: Callable[[float], None] | None = None,
              check_initial_funnel: bool = True, engine: str = "auto",
-             on_divergence: str = "raise", observer: str = "continuous") -> SimResult:
+             on_divergence: str = "raise", observer: str = "continuous",
+             diagnosis: DiagnosisSettings = DEFAULT_DIAGNOSIS) -> SimResult:
     """Run one closed-loop simulation.
 
     Args:
@@ -174,6 +189,9 @@ def simulate(controller: Controller, scenario: Scenario, plant=None, *,
             Runge–Kutta stage, as the paper's Simulink model) or "sampled" (it sees the
             configuration measured at the step's start, held over the step: what a digital
             controller, and :class:`~ftc_pin.sim.stepper.ControllerStepper`, can do).
+        diagnosis: the fault diagnoser's settings (:mod:`ftc_pin.sim.diagnosis`); it observes
+            every run (events in ``metadata["diagnosis"]``) and acts only when the
+            controller's Recovery switches accommodation on.
 
     Returns:
         The :class:`~ftc_pin.sim.result.SimResult`.
@@ -197,7 +215,10 @@ def simulate(controller: Controller, scenario: Scenario, plant=None, *,
     if observer not in OBSERVER_SAMPLING:
         raise InvalidParameter(f"observer must be one of {', '.join(OBSERVER_SAMPLING)}, got "
                                f"{observer!r}.")
-    run = _prepare(controller, scenario, plant, check_initial_funnel, observer == "sampled")
+    if not isinstance(diagnosis, DiagnosisSettings):
+        raise InvalidType(f"diagnosis must be a DiagnosisSettings, got {type(diagnosis).__name__}.")
+    run = _prepare(controller, scenario, plant, check_initial_funnel, observer == "sampled",
+                   diagnosis)
     rec = Records(len(run.times) - 1, run.layout)
     models = _engine_models(engine, run.plant, controller.model, type(controller.law_params),
                             run.dt)
@@ -214,7 +235,8 @@ def simulate(controller: Controller, scenario: Scenario, plant=None, *,
 
 
 def _prepare(controller, scenario: Scenario, plant, check_initial_funnel: bool,
-             sampled_observer: bool = False) -> RunInputs:
+             sampled_observer: bool = False,
+             diagnosis: DiagnosisSettings = DEFAULT_DIAGNOSIS) -> RunInputs:
     """Check the inputs and pack everything the loops need (:class:`RunInputs`)."""
     ctrl_model = controller.model
     plant = ctrl_model if plant is None else plant
@@ -249,13 +271,27 @@ def _prepare(controller, scenario: Scenario, plant, check_initial_funnel: bool,
                                f"{law_state.shape}, expected ({controller.state_rows}, {nv}).")
     switches, observer, funnel = controller_packs(controller, sampled_observer)
     x1h, x2h, x3h = controller.observer.initial_state(q, v)
+    recovery = controller.recovery
+    diag = diagnosis_pack(diagnosis, nv, float(scenario.dt), model_gravity(ctrl_model),
+                          recovery.accommodate_effectiveness, recovery.accommodate_lost_joint)
     return RunInputs(
         controller=controller, plant=plant, names=names, layout=layout, scheme=scheme,
         actuators=actuators,
         dims=Dims(layout.nq, nv, bool(plant.is_euclidean), integrates_itself(plant)),
         law=LawPack(controller.law_params, law_state, np.zeros(nv)), switches=switches,
         observer=observer, environment=environment, faults=actuators.kernel_table(),
-        funnel=funnel, reference=ref_pack, tableau=rk, y0=layout.pack(q, x1h, v, x2h, x3h))
+        diagnosis=diag, funnel=funnel, reference=ref_pack, tableau=rk, y0=layout.pack(q, x1h, v, x2h, x3h))
+
+
+def model_gravity(model) -> np.ndarray:
+    """The world gravity vector of a model [m/s²], shape (3,) (Pinocchio's, else −9.81 ẑ)."""
+    pin_model = getattr(model, "model", None)
+    gravity = getattr(pin_model, "gravity", None)
+    if gravity is not None:
+        return np.array(gravity.linear, dtype=float)
+    params = getattr(model, "appendix_a_params", None)
+    g = float(params[4]) if params is not None and len(params) > 4 else 9.81
+    return np.array([0.0, 0.0, -g])
 
 
 def rk_tableau(name: str) -> tuple[ButcherTableau, Tableau]:
@@ -303,7 +339,7 @@ def _run_loop(models, run: RunInputs, rec: Records, progress) -> None:
     y = run.y0.copy()
     y_next = np.empty_like(y)
     packs = (plant_m, ctrl_m, run.dims, run.law, run.switches, run.observer, run.environment,
-             run.faults, run.funnel, run.reference, run.tableau, rec.pack(), y, y_next)
+             run.faults, run.diagnosis, run.funnel, run.reference, run.tableau, rec.pack(), y, y_next)
     chunk = max(1, (n + 1) // 100) if progress is not None else n + 1
     for k0 in range(0, n + 1, chunk):
         k1 = min(n + 1, k0 + chunk)
@@ -339,6 +375,8 @@ def _assemble(run: RunInputs, rec: Records, scenario: Scenario, divergence) -> S
         "disturbance_estimate": rec.disturbance_estimate, "mu": rec.mu,
         "lower": -s1 * rec.mu, "upper": s2 * rec.mu,
         "outside": ~rec.inside, "saturated": rec.saturated,
+        "residual": rec.residual, "diagnosis_kind": rec.diagnosis_kind,
+        "alpha_hat": rec.alpha_hat, "bias_hat": rec.bias_hat,
     }
     t = arrays["t"]
     funnel = controller.funnel
@@ -357,6 +395,8 @@ def _assemble(run: RunInputs, rec: Records, scenario: Scenario, divergence) -> S
         "funnel_restored": [float(t[k]) for k in np.flatnonzero(rec.funnel_events
                                                                   & FUNNEL_RESTORED)],
         "observer_resets": [float(t[k]) for k in np.flatnonzero(rec.observer_reset)],
+        "diagnosis": [e.as_dict() for e in diagnosis_events(t, run.names, rec.diagnosis_kind,
+                                                            rec.alpha_hat, rec.bias_hat)],
     }
     if divergence is not None:
         metadata["divergence"] = {"t": divergence.time, "joint": divergence.joint,

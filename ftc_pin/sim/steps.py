@@ -34,6 +34,7 @@ from ftc_pin.control.observer import stack_derivative as observer_stack
 from ftc_pin.control.port import LAW_U, LAW_Z, apply_law, command
 from ftc_pin.plant.actuators import actuate
 from ftc_pin.plant.disturbances import in_window, lumped_disturbance, net_torque
+from ftc_pin.sim.diagnosis import accommodate, decouple, diagnosis_step, remember_sent
 from ftc_pin.sim.integrators import combine_stages
 from ftc_pin.sim.layout import BAD_OBSERVER, BAD_TORQUE, OK, reset_observer, step_status
 from ftc_pin.sim.model_kernels import (
@@ -128,7 +129,11 @@ class Tableau(NamedTuple):
 
 
 class RecordPack(NamedTuple):
-    """The record arrays, row k at step k (:class:`~ftc_pin.sim.simulator.Records`)."""
+    """The record arrays, row k at step k (:class:`~ftc_pin.sim.simulator.Records`).
+
+    ``residual``, ``diagnosis_kind``, ``alpha_hat``, ``bias_hat``: the diagnoser's innovation
+    [N·m], kind code, α̂ and ũ̂ [N·m] (:mod:`ftc_pin.sim.diagnosis`), shape (n+1, nv) each.
+    """
 
     states: np.ndarray
     inside: np.ndarray
@@ -142,6 +147,10 @@ class RecordPack(NamedTuple):
     funnel_events: np.ndarray
     observer_reset: np.ndarray
     saturated: np.ndarray
+    residual: np.ndarray
+    diagnosis_kind: np.ndarray
+    alpha_hat: np.ndarray
+    bias_hat: np.ndarray
 
 
 class LawPack(NamedTuple):
@@ -203,11 +212,14 @@ def _remember_command(law, u, limits):
 
 
 def _control(ctrl, dims, law, switches, funnel, t, dt, q_ref, v_ref, a_ref, y, M, C, G, e1,
-             mu, law_out, inside):
+             mu, law_out, inside, dead, Ml, Cl):
     """The controller's part of a step, at (t, y): e1, the funnel, the ESO reset at an exit, the law.
 
     Shared by :func:`run_steps` and :func:`controller_step` (the step API). Writes M, C, G,
     e1, μ (3, nv), the law's out (2, nv) and ``inside``; returns (funnel events, ESO reset).
+    ``dead`` (nv,) bool: joints the diagnoser took out of the law's model (accommodation,
+    :func:`~ftc_pin.sim.diagnosis.decouple` into the scratch Ml, Cl); their funnel exits do not
+    re-initialise the ESO. All False: the law sees M, C themselves.
     """
     nq, nv = dims.nq, dims.nv
     iv, ix2, ix3 = 2 * nq, 2 * nq + nv, 2 * nq + 2 * nv
@@ -221,11 +233,21 @@ def _control(ctrl, dims, law, switches, funnel, t, dt, q_ref, v_ref, a_ref, y, M
         model_difference(ctrl, q_ref, q, e1)
     events = funnel_check(funnel.params, funnel.state, t, e1, funnel.s1, funnel.s2, inside, mu)
     reset = False
-    if switches.reset_observer_on_exit and not inside.all():
+    exited = False
+    lost = False
+    for i in range(nv):
+        exited = exited or not (inside[i] or dead[i])
+        lost = lost or dead[i]
+    if switches.reset_observer_on_exit and exited:
         reset_observer(y, nq, nv)
         reset = True
-    apply_law(law.params, law.state, t, dt, e1, v, v_ref, a_ref, y[ix3:], M, C, G, mu,
-              law.u_prev, law_out)
+    if lost:
+        decouple(dead, M, C, Ml, Cl)
+        apply_law(law.params, law.state, t, dt, e1, v, v_ref, a_ref, y[ix3:], Ml, Cl, G, mu,
+                  law.u_prev, law_out)
+    else:
+        apply_law(law.params, law.state, t, dt, e1, v, v_ref, a_ref, y[ix3:], M, C, G, mu,
+                  law.u_prev, law_out)
     return events, reset
 
 
@@ -243,8 +265,8 @@ def _add(plant, dims, y, incr, h, out):
         out[j] = y[j] + step[j - 2 * nq + 2 * nv]
 
 
-def run_steps(k_begin, k_end, n, plant, ctrl, dims, law, switches, obs, env, faults, funnel,
-              ref, rk, rec, y, y_next):
+def run_steps(k_begin, k_end, n, plant, ctrl, dims, law, switches, obs, env, faults, diag,
+              funnel, ref, rk, rec, y, y_next):
     """Steps k_begin..k_end−1 of a run (the module docstring gives the order).
 
     Args:
@@ -259,6 +281,8 @@ def run_steps(k_begin, k_end, n, plant, ctrl, dims, law, switches, obs, env, fau
         obs: :class:`ObserverPack`.
         env: :class:`Environment`.
         faults: :class:`~ftc_pin.plant.actuators.ActuatorTable`.
+        diag: :class:`~ftc_pin.sim.diagnosis.DiagnosisPack` (the diagnoser's state, updated in
+            place, and whether it accommodates).
         funnel: :class:`FunnelPack`.
         ref: :class:`ReferencePack`.
         rk: :class:`Tableau`.
@@ -283,13 +307,15 @@ def run_steps(k_begin, k_end, n, plant, ctrl, dims, law, switches, obs, env, fau
     ks = np.empty((S, ny))     # stage derivatives (tangent space, 5 nv)
     incr = np.empty(ks.shape[1])
     yi = np.empty(ny)
+    Ml, Cl = np.empty((nv, nv)), np.empty((nv, nv))   # the law's model with dead joints out
+    u_obs = np.empty(nv)       # what drives the ESO: u, or the torque expected to arrive
     for k in range(k_begin, k_end):
         t = ref.times[k]
         q = y[0:nq]
         v = y[iv:ix2]
         events, reset = _control(ctrl, dims, law, switches, funnel, t, ref.dt, ref.q[k],
                                  ref.v[k], ref.a[k], y, M, C, G, e1, mu, law_out,
-                                 rec.inside[k])
+                                 rec.inside[k], diag.dead, Ml, Cl)
         rec.funnel_events[k] = events
         if reset:
             rec.observer_reset[k] = True
@@ -302,8 +328,17 @@ def run_steps(k_begin, k_end, n, plant, ctrl, dims, law, switches, obs, env, fau
             rec.u[k] = u_law
             return BAD_TORQUE, k
         u = rec.u[k]
+        if diag.params.enabled:   # the diagnoser at t_k: q_k, v_k, sat(u_{k-1}), the model
+            model_jacobian(ctrl, q, diag.jac)
+            diagnosis_step(diag.params, diag.state, diag.scalars, diag.gravity, diag.jac,
+                           diag.work, diag.dead, k, t, ref.dt, v, M, C, G,
+                           in_window(env.force_window, t), env.force, env.fv, env.fc,
+                           env.limits, rec.residual[k], rec.diagnosis_kind[k],
+                           rec.alpha_hat[k], rec.bias_hat[k])
         command(u_law, env.limits, switches.saturate_command, u, rec.saturated[k])
-        _remember_command(law, u, env.limits)
+        accommodate(diag.params, diag.state, u, env.limits, u_obs)
+        remember_sent(diag.state, u, env.limits)
+        _remember_command(law, u_obs, env.limits)
         tau = actuate(u, env.limits, faults.alpha[k], faults.bias[k], faults.mode[k],
                       faults.hard[k], faults.previous, faults.locked, faults.lock_active)
         rec.tau[k] = tau
@@ -315,8 +350,8 @@ def run_steps(k_begin, k_end, n, plant, ctrl, dims, law, switches, obs, env, fau
             else:
                 stage = y
             meas_q = q if switches.sampled_observer else stage[0:nq]
-            _derivative(plant, ctrl, dims, env, obs, t + rk.c[i] * ref.dt, stage, meas_q, u,
-                        tau, work, jac, ks[i])
+            _derivative(plant, ctrl, dims, env, obs, t + rk.c[i] * ref.dt, stage, meas_q,
+                        u_obs, tau, work, jac, ks[i])
         lumped_disturbance(u, M, ks[0, 2 * nv:3 * nv], C, v, G, y[ix3:], rec.disturbance[k],
                            rec.disturbance_estimate[k])       # q̈_k = the first stage's v̇
         if last:
@@ -366,8 +401,10 @@ def controller_step(ctrl, dims, law, switches, obs, env, funnel, rk, t, dt, q_re
     incr = np.empty(ny)
     yi = np.empty(ny)
     still = np.zeros(nv)         # the plant's entries do not move within the observer's step
+    dead = np.zeros(nv, dtype=np.bool_)    # the step API has no diagnoser (no accommodation)
+    Ml, Cl = np.empty((nv, nv)), np.empty((nv, nv))
     events, reset = _control(ctrl, dims, law, switches, funnel, t, dt, q_ref, v_ref, a_ref, y,
-                             M, C, G, e1, mu, law_out, inside)
+                             M, C, G, e1, mu, law_out, inside, dead, Ml, Cl)
     u_law = law_out[LAW_U]
     if not np.isfinite(u_law.sum()):
         u[:] = u_law
@@ -420,7 +457,7 @@ def _remember_command_compiled(law, u, limits):
 
 @overload(_control)
 def _control_compiled(ctrl, dims, law, switches, funnel, t, dt, q_ref, v_ref, a_ref, y, M, C,
-                      G, e1, mu, law_out, inside):
+                      G, e1, mu, law_out, inside, dead, Ml, Cl):
     return _control
 
 

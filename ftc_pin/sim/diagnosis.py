@@ -1,0 +1,606 @@
+r"""Actuator fault diagnosis beside any controller, in the loop: detect, isolate, classify, estimate.
+
+Issue 26. The diagnoser needs only what the controller has — q, v, the command it sent, its
+nominal model, the actuators' known limits u_m — plus the disturbance model the scenario states
+(friction (51), the end-effector force (50) and its window: a friction law identified beforehand
+and a wrist force sensor, i.e. *known inputs* of the residual generator). One step of it,
+:func:`diagnosis_step`, runs in :func:`~ftc_pin.sim.steps.run_steps` at every control step,
+compiled or as Python (the same compiled function: the engines agree bit for bit).
+
+**Residual: generalised momentum** (De Luca & Mattone, "Actuator failure detection and isolation
+using generalized momenta", ICRA 2003). With p = M(q) q̇ and Ṁ = C + Cᵀ, (11) gives
+ṗ = τ_net + Cᵀ q̇ − G. The residual
+
+.. math:: r = K_O\Big(p - p(0) - \int_0^t (\mathrm{sat}(u) + \beta + r)\,ds\Big),\qquad
+          \beta = C^T\dot q - G - \tau_F(\dot q) - J^T F_{ext}
+
+obeys ṙ = K_O (τ − sat(u) + δ − r): a first-order filter (bandwidth K_O) of the actuator's
+deviation from its command, **one per joint** — joint i's residual answers to joint i's
+actuator alone, whatever the arm's coupling, so isolation is structural. Discretised exactly as
+the loop runs: sat(u) is held over a step (a rectangle), β is a trapezoid of its two ends.
+The first measurement (docs/recovery.md, "What is still open") kept friction and the force in
+δ: thresholds of 5.4 N·m on the paper arm, a 0.5 loss of effectiveness of the elbow missed, a
+float called a loss of effectiveness. Here they are taken out (β), and δ is what nobody
+models: the payload mismatch, the discretisation, the plant's friction at the Runge–Kutta
+stages against the sampled sign(q̇).
+
+**The payload, estimated.** A payload m on the end effector that the model lacks adds
+m J_linᵀ g to the plant's generalised force (plus m J_linᵀ a_ee, small at the paper's 0.1 Hz):
+on every joint at once, in a known direction φ = J_linᵀ g. A scalar recursive least squares
+with forgetting (Ljung & Söderström 1983; the forgetting factor λ = 1 − dt/τ_m) estimates m̂ ≥ 0
+from the residuals of the joints without an alarm, and the detection works on the innovation
+ρ = r − m̂ φ̄ (φ̄: φ through the residual's own filter). One parameter against nv residuals: an
+actuator fault (one joint) does not fit it, a payload (every joint, along φ) does — the
+structural separation that recovery.md asked for.
+
+**Detection and isolation: an adaptive threshold** (Zhang, Parisini & Polycarpou, "Adaptive
+fault-tolerant control of nonlinear uncertain systems: an information-based diagnostic
+approach", IEEE TAC 49(8), 2004: the threshold bounds the residual that the modelling
+uncertainty alone can produce, along the trajectory). Joint i alarms when
+|ρ_i| > θ_i = floor·u_mi + c_v |q̇_i| + c_a |q̈-scale| ... in the simplest form used here:
+θ_i = ``floor`` · u_mi + ``velocity`` · |q̇_i| + ``payload_share`` · |m̂ φ̄_i|, for
+``confirm`` consecutive steps after ``settle`` seconds (the initial funnel transient). The
+constants were set from fault-free runs of a calibration seed (docs/recovery.md §7), not from
+the runs they are measured on.
+
+**Classification and estimation.** From the detection on, joint i's deviation is fitted by a
+two-parameter recursive least squares with forgetting on
+
+.. math:: \rho_i \approx (\alpha_i - 1)\,\bar u_i + \tilde u_i
+
+(ū: sat(u) through the residual's filter): θ̂ = (α̂ − 1, ũ̂). After ``window`` seconds the kind
+is decided from (α̂, ũ̂) — the torque the joint delivers is α̂ ū + ũ̂:
+
+- α̂ < ``dead``: the delivered torque d = ū + ρ does not follow the command; it is the
+  nearest of 0 (**float**), the torque the joint delivered before the alarm (**lock-in-place**:
+  the actuator holds it) and ±u_m (**hard-over**) — a lock at a torque near zero is a float
+  (the two deliver the same);
+- |α̂ − 1| < ``unit``: **bias** ũ̂;
+- otherwise a **loss of effectiveness** α̂.
+
+The estimates keep updating while the alarm stands. **Clearing**: the alarm ends when the
+innovation is below the threshold and either the fit says the actuator is healthy again
+(|α̂ − 1| < ``unit``, |ũ̂| below the threshold) or the fault *as classified* predicts a deviation
+at the present command, |â_c ū + ũ̂_c| > 2 θ_i, that the residual does not show — both for
+``clear_time`` seconds. (A loss of effectiveness while its command passes through zero predicts
+nothing and is kept.)
+
+**Accommodation** (switched by :class:`~ftc_pin.control.recovery.Recovery`; the skeleton applies
+it, docs/recovery.md §7): a joint classified loss of effectiveness or bias gets
+u = clip((u_law − ũ̂)/α̂, ±u_m) and the ESO is driven by the torque expected to arrive,
+α̂ sat(u) + ũ̂; a joint classified lock-in-place or float is *dead*: its coupling rows and
+columns of M and C are taken out of the model the law uses (:func:`decouple`), and its funnel
+exits no longer re-initialise the ESO.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from ftc_pin._numba import njit
+from ftc_pin._validation import boolean, number
+
+#: kind codes in the record ``diagnosis_kind`` (0: no alarm)
+HEALTHY, PENDING, LOE, BIAS, LOCK, FLOAT, HARD_OVER = 0, 1, 2, 3, 4, 5, 6
+#: the names of the codes, as events and the campaign name them (the fault kinds of plant.actuators)
+KIND_NAMES = {PENDING: "pending", LOE: "loss_of_effectiveness", BIAS: "bias",
+              LOCK: "lock_in_place", FLOAT: "float", HARD_OVER: "hard_over"}
+
+# rows of the per-joint state (ROWS, nv)
+_R, _I, _P0, _BETA, _UPREV, _UBAR, _PHIBAR, _TA, _TB, _PAA, _PAB, _PBB, _KIND, _TDET, \
+    _CLEAR, _COUNT, _UPRE, _VBAR, _PHI, _RPREV, _TAC, _TBC = range(22)
+ROWS = 22
+#: the fault fit's prior variance of α − 1 is PRIOR_A / u_m² per (N·m)² of residual noise (the
+#: bias's is (5 % u_m)²): a first sample is read as a bias, α moves once the command does
+PRIOR_A = 100.0
+# entries of the scalar state (4,): m̂, its RLS P, started
+_M, _PM, _STARTED = range(3)
+
+
+@dataclass(frozen=True)
+class DiagnosisSettings:
+    """The diagnoser's constants (one set for every arm; module docstring).
+
+    Attributes:
+        enabled: run the diagnoser (False: nothing is computed, nothing recorded but zeros).
+        observer_gain: K_O, the residual's bandwidth [1/s].
+        settle: no alarm before this time (the initial funnel transient) [s].
+        floor: the threshold's constant part as a fraction of each joint's u_m.
+        velocity: the threshold's part per rad/s of the joint's speed [N·m·s/rad].
+        payload_share: the threshold's part relative to the payload estimate's torque m̂ |φ̄_i|.
+        centripetal: the threshold's part for the payload's unmodelled J̇ q̇ term, per
+            m̂ ‖J_i‖ ‖J‖_F ‖q̇‖² [1].
+        confirm: consecutive steps above the threshold that make an alarm.
+        window: the shortest classification window after a detection [s].
+        window_max: the longest: the kind is decided then whatever the fit's confidence [s].
+        confidence: the kind is decided (after ``window``) once the fit's variance of α̂ is
+            below this fraction of its prior: the command has moved enough to tell α from ũ.
+        forgetting: the fault fit's memory τ [s] (forgetting factor 1 − dt/τ).
+        payload_memory: the payload estimate's memory τ_m [s].
+        dead: α̂ below this: the joint does not follow its command (lock, float, hard-over).
+        unit: |α̂ − 1| below this: the effectiveness is intact (a bias, or healthy).
+        clear_time: the healthy fit must hold this long to end an alarm [s].
+        min_effectiveness: the accommodation divides by max(α̂, this).
+    """
+
+    enabled: bool = True
+    observer_gain: float = 50.0
+    settle: float = 1.0
+    floor: float = 0.01
+    velocity: float = 0.1
+    payload_share: float = 0.1
+    centripetal: float = 0.5
+    confirm: int = 5
+    window: float = 0.05
+    window_max: float = 1.0
+    confidence: float = 0.1
+    forgetting: float = 0.5
+    payload_memory: float = 5.0
+    dead: float = 0.1
+    unit: float = 0.08
+    clear_time: float = 0.15
+    min_effectiveness: float = 0.15
+
+    def __post_init__(self):
+        object.__setattr__(self, "enabled",
+                           boolean("DiagnosisSettings.enabled", self.enabled))
+        for name in ("observer_gain", "window", "window_max", "confidence", "forgetting",
+                     "payload_memory", "clear_time",
+                     "min_effectiveness"):
+            object.__setattr__(self, name, number(f"DiagnosisSettings.{name}",
+                                                  getattr(self, name), low=0.0, low_open=True))
+        for name in ("settle", "floor", "velocity", "payload_share", "centripetal", "dead",
+                     "unit"):
+            object.__setattr__(self, name, number(f"DiagnosisSettings.{name}",
+                                                  getattr(self, name), low=0.0))
+        object.__setattr__(self, "confirm", int(number("DiagnosisSettings.confirm",
+                                                       self.confirm, low=1)))
+
+    def params(self, dt: float, accommodate_effectiveness: bool, accommodate_lost: bool
+               ) -> "DiagnosisParams":
+        """The compiled step's constants for step ``dt``."""
+        return DiagnosisParams(
+            bool(self.enabled), float(self.observer_gain), float(self.settle), float(self.floor),
+            float(self.velocity), float(self.payload_share), float(self.centripetal),
+            int(self.confirm),
+            float(self.window), float(self.window_max), float(self.confidence),
+            1.0 - dt / float(self.forgetting),
+            1.0 - dt / float(self.payload_memory), float(self.dead), float(self.unit),
+            float(self.clear_time), float(self.min_effectiveness),
+            bool(accommodate_effectiveness and self.enabled),
+            bool(accommodate_lost and self.enabled))
+
+    def as_dict(self) -> dict:
+        """JSON-friendly view."""
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+
+DEFAULT_DIAGNOSIS = DiagnosisSettings()
+
+
+class DiagnosisParams(NamedTuple):
+    """The constants :func:`diagnosis_step` reads (from :meth:`DiagnosisSettings.params`)."""
+
+    enabled: bool
+    k_o: float
+    settle: float
+    floor: float
+    velocity: float
+    payload_share: float
+    centripetal: float
+    confirm: int
+    window: float
+    window_max: float
+    confidence: float
+    lam: float
+    lam_payload: float
+    dead: float
+    unit: float
+    clear_time: float
+    min_alpha: float
+    accommodate_effectiveness: bool
+    accommodate_lost: bool
+
+
+class DiagnosisPack(NamedTuple):
+    """The skeleton's diagnosis pack.
+
+    Attributes:
+        params: :class:`DiagnosisParams`.
+        state: per-joint state (ROWS, nv), updated in place.
+        scalars: [m̂ (kg), its RLS P, started], updated in place.
+        gravity: the world gravity vector (3,) [m/s²] (the payload regressor J_linᵀ g).
+        jac: scratch (3, nv) for the end-effector Jacobian.
+        work: scratch (3, nv).
+        dead: per joint, True while the joint is taken out of the law's model (written here).
+    """
+
+    params: DiagnosisParams
+    state: np.ndarray
+    scalars: np.ndarray
+    gravity: np.ndarray
+    jac: np.ndarray
+    work: np.ndarray
+    dead: np.ndarray
+
+
+def diagnosis_pack(settings: DiagnosisSettings, nv: int, dt: float, gravity,
+                   accommodate_effectiveness: bool = False,
+                   accommodate_lost: bool = False) -> DiagnosisPack:
+    """A fresh :class:`DiagnosisPack` for one run."""
+    state = np.zeros((ROWS, nv))
+    state[_TDET] = np.nan
+    state[_CLEAR] = -1.0
+    return DiagnosisPack(settings.params(dt, accommodate_effectiveness, accommodate_lost),
+                         state, np.zeros(3), np.ascontiguousarray(gravity, dtype=float),
+                         np.zeros((3, nv)), np.zeros((3, nv)), np.zeros(nv, dtype=np.bool_))
+
+
+@njit(cache=True)
+def known_part(v, M, C, G, jac, force_on, force, fv, fc, out):
+    """β = Cᵀ q̇ − G − τ_F(q̇) (51) − J_linᵀ F (50, in its window), shape (nv,) [N·m]."""
+    nv = v.shape[0]
+    for i in range(nv):
+        s = 0.0
+        for j in range(nv):
+            s += C[j, i] * v[j]
+        sg = 1.0 if v[i] > 0 else (-1.0 if v[i] < 0 else 0.0)
+        out[i] = s - G[i] - fv[i] * v[i] - fc[i] * sg
+        if force_on:
+            out[i] -= jac[0, i] * force[0] + jac[1, i] * force[1] + jac[2, i] * force[2]
+
+
+@njit(cache=True)
+def diagnosis_step(p, st, sc, gravity, jac, work, dead, k, t, dt, v, M, C, G, force_on, force,
+                   fv, fc, limits, r_out, kind_out, alpha_out, bias_out):
+    """One step of the diagnoser at t_k (module docstring), before the command of step k.
+
+    ``jac`` holds the controller model's end-effector linear Jacobian at q_k; ``UPREV`` of the
+    state the command sat(u_{k−1}) held over the last step (:func:`remember_sent`). Writes the
+    record row (residual innovation ρ, kind code, α̂, ũ̂) and ``dead``.
+    """
+    nv = v.shape[0]
+    beta = work[0]
+    phi = work[1]
+    known_part(v, M, C, G, jac, force_on, force, fv, fc, beta)
+    for i in range(nv):                              # φ = J_linᵀ g
+        phi[i] = jac[0, i] * gravity[0] + jac[1, i] * gravity[1] + jac[2, i] * gravity[2]
+    gain = p.k_o * dt
+    if sc[_STARTED] == 0.0:
+        for i in range(nv):
+            s = 0.0
+            for j in range(nv):
+                s += M[i, j] * v[j]
+            st[_P0, i] = s
+            st[_I, i] = 0.0
+            st[_R, i] = 0.0
+            st[_BETA, i] = beta[i]
+            st[_PHIBAR, i] = 0.0
+            st[_VBAR, i] = v[i]
+            st[_UBAR, i] = 0.0
+            st[_PAA, i] = 1.0
+            st[_PBB, i] = 1.0
+        sc[_M] = 0.0
+        sc[_PM] = 1.0
+        sc[_STARTED] = 1.0
+    else:
+        for i in range(nv):
+            s = 0.0
+            for j in range(nv):
+                s += M[i, j] * v[j]
+            st[_I, i] += (st[_UPREV, i] + 0.5 * (st[_BETA, i] + beta[i]) + st[_R, i]) * dt
+            st[_R, i] = p.k_o * (s - st[_P0, i] - st[_I, i])
+            st[_BETA, i] = beta[i]
+            st[_UBAR, i] += gain * (st[_UPREV, i] - st[_UBAR, i])
+            st[_PHIBAR, i] += gain * (phi[i] - st[_PHIBAR, i])
+    # the payload's regressor through the residual's filter: J_linᵀ (g − J ā), ā = K_O (q̇ − q̇̄)
+    # (a first-order filter's view of q̈; J̇ q̇ left out)
+    acc = work[2]
+    for c in range(3):
+        s = 0.0
+        for j in range(nv):
+            s += jac[c, j] * p.k_o * (v[j] - st[_VBAR, j])
+        acc[c] = s
+    for i in range(nv):
+        st[_PHI, i] = st[_PHIBAR, i] - (jac[0, i] * acc[0] + jac[1, i] * acc[1]
+                                        + jac[2, i] * acc[2])
+        st[_VBAR, i] += gain * (v[i] - st[_VBAR, i])
+    # the payload's centripetal part (J̇ q̇, not modelled) bounded: m̂ ‖J‖_F ‖q̇‖² per unit lever
+    jf = 0.0
+    for c in range(3):
+        for j in range(nv):
+            jf += jac[c, j] * jac[c, j]
+    vv = 0.0
+    for j in range(nv):
+        vv += v[j] * v[j]
+    centripetal = p.centripetal * np.sqrt(jf) * vv
+    # the payload: scalar RLS on the joints without an alarm, r_h ≈ m φ̄_h
+    if t >= p.settle:
+        num = 0.0
+        den = 0.0
+        for i in range(nv):
+            if st[_KIND, i] == HEALTHY:
+                num += st[_PHI, i] * (st[_R, i] - sc[_M] * st[_PHI, i])
+                den += st[_PHI, i] * st[_PHI, i]
+        pm = sc[_PM] / p.lam_payload
+        pm = pm / (1.0 + pm * den)
+        sc[_PM] = pm
+        m = sc[_M] + pm * num
+        sc[_M] = m if m > 0.0 else 0.0
+    for i in range(nv):
+        rho = st[_R, i] - sc[_M] * st[_PHI, i]
+        # the deviation of the last step, unfiltered: the observer's own equation solved for it,
+        # δ_{k-1} = ρ_{k-1} + (ρ_k − ρ_{k-1}) / (K_O dt), paired with the command then held
+        delta = st[_RPREV, i] + (rho - st[_RPREV, i]) / gain
+        st[_RPREV, i] = rho
+        x = st[_UPREV, i]
+        lever = np.sqrt(jac[0, i] * jac[0, i] + jac[1, i] * jac[1, i] + jac[2, i] * jac[2, i])
+        thr = (p.floor * limits[i] + p.velocity * abs(v[i])
+               + sc[_M] * (p.payload_share * abs(st[_PHI, i]) + centripetal * lever))
+        kind = st[_KIND, i]
+        if kind == HEALTHY:
+            if t >= p.settle and abs(rho) > thr:
+                if st[_COUNT, i] == 0.0:     # first crossing: the fit starts here
+                    st[_TA, i] = 0.0
+                    st[_TB, i] = 0.0
+                    st[_PAA, i] = PRIOR_A / (limits[i] * limits[i])
+                    st[_PAB, i] = 0.0
+                    st[_PBB, i] = (0.05 * limits[i]) ** 2
+                    st[_UPRE, i] = st[_UBAR, i]       # what it delivered before
+                st[_COUNT, i] += 1.0
+            else:
+                st[_COUNT, i] = 0.0
+            if st[_COUNT, i] >= p.confirm:
+                kind = PENDING
+                st[_TDET, i] = t
+                st[_CLEAR, i] = -1.0
+        if kind != HEALTHY or st[_COUNT, i] > 0.0:
+            # RLS with forgetting on δ ≈ a sat(u) + b, a = α − 1
+            paa = st[_PAA, i] / p.lam
+            pab = st[_PAB, i] / p.lam
+            pbb = st[_PBB, i] / p.lam
+            g1 = paa * x + pab
+            g2 = pab * x + pbb
+            den = 1.0 + x * g1 + g2
+            g1 /= den
+            g2 /= den
+            err = delta - (st[_TA, i] * x + st[_TB, i])
+            st[_TA, i] += g1 * err
+            st[_TB, i] += g2 * err
+            # P ← P − g φᵀ P  (φ = [sat(u), 1])
+            st[_PAA, i] = paa - g1 * (x * paa + pab)
+            st[_PAB, i] = pab - g1 * (x * pab + pbb)
+            st[_PBB, i] = pbb - g2 * (x * pab + pbb)
+        if kind != HEALTHY:
+            alpha = 1.0 + st[_TA, i]
+            b = st[_TB, i]
+            waited = t - st[_TDET, i]
+            scaled = st[_PAA, i] * limits[i] * limits[i] / PRIOR_A
+            if kind == PENDING:                  # has the deviation gone (a short fault)?
+                if abs(delta) <= 0.5 * thr:
+                    st[_CLEAR, i] = t if st[_CLEAR, i] < 0.0 else st[_CLEAR, i]
+                else:
+                    st[_CLEAR, i] = -1.0
+            gone = kind == PENDING and st[_CLEAR, i] >= 0.0 and t - st[_CLEAR, i] >= 4.5 * dt
+            if kind == PENDING and ((waited >= p.window and scaled <= p.confidence)
+                                    or waited >= p.window_max or gone):
+                st[_CLEAR, i] = -1.0
+                if alpha < p.dead:
+                    # the torque delivered is then b̂: the nearest of 0 (float), the torque
+                    # held before the alarm (lock) and ±u_m (hard-over)
+                    pre = st[_UPRE, i]
+                    kind = FLOAT
+                    best = abs(b)
+                    if abs(b - pre) < best:
+                        kind = LOCK
+                        best = abs(b - pre)
+                    if abs(limits[i] - abs(b)) < best:
+                        kind = HARD_OVER
+                elif abs(alpha - 1.0) < p.unit:
+                    kind = BIAS
+                else:
+                    kind = LOE
+                st[_TAC, i] = st[_TA, i]
+                st[_TBC, i] = b
+            # clearing: the fit healthy again and the innovation small, for clear_time
+            if kind != PENDING:
+                # the fit is healthy again, or the fault as classified predicts a deviation at
+                # the present command that the residual does not show
+                predicted = st[_TAC, i] * st[_UBAR, i] + st[_TBC, i]
+                healthy = abs(rho) <= thr and ((abs(alpha - 1.0) < p.unit and abs(b) <= thr)
+                                               or abs(predicted) > 2.0 * thr)
+                if healthy:
+                    if st[_CLEAR, i] < 0.0:
+                        st[_CLEAR, i] = t
+                    elif t - st[_CLEAR, i] >= p.clear_time:
+                        kind = HEALTHY
+                        st[_COUNT, i] = 0.0
+                        st[_CLEAR, i] = -1.0
+                else:
+                    st[_CLEAR, i] = -1.0
+        st[_KIND, i] = kind
+        dead[i] = p.accommodate_lost and (kind == LOCK or kind == FLOAT)
+        r_out[i] = rho
+        kind_out[i] = kind
+        alpha_out[i] = 1.0 + st[_TA, i] if kind != HEALTHY else 1.0
+        bias_out[i] = st[_TB, i] if kind != HEALTHY else 0.0
+
+
+@njit(cache=True)
+def accommodate(p, st, u, limits, u_obs):
+    """The accommodated command (in place) and the torque the ESO is driven with (u_obs).
+
+    A joint classified loss of effectiveness or bias (``accommodate_effectiveness``):
+    u ← clip((u − ũ̂)/α̂, ±u_m) with α̂ clipped to [α_min, 1], u_obs = α̂ u + ũ̂ (the torque
+    expected to arrive). A joint classified lock-in-place or float (``accommodate_lost``): u
+    unchanged (it still probes the actuator), u_obs = max(α̂, 0) sat(u) + ũ̂ — what the joint
+    does deliver (the held torque, or nothing), so that the ESO's nominal model predicts the
+    dead joint's real motion and books no phantom disturbance on its neighbours through M⁻¹.
+    Otherwise u_obs = u.
+    """
+    for i in range(u.shape[0]):
+        kind = st[_KIND, i]
+        a = 1.0 + st[_TA, i]
+        b = st[_TB, i]
+        if p.accommodate_effectiveness and (kind == LOE or kind == BIAS):
+            a = a if a > p.min_alpha else p.min_alpha
+            a = a if a < 1.0 else 1.0
+            x = (u[i] - b) / a
+            x = min(max(x, -limits[i]), limits[i])
+            u[i] = x
+            u_obs[i] = a * x + b
+        elif p.accommodate_lost and (kind == LOCK or kind == FLOAT):
+            a = a if a > 0.0 else 0.0
+            u_obs[i] = a * min(max(u[i], -limits[i]), limits[i]) + b
+        else:
+            u_obs[i] = u[i]
+
+
+@njit(cache=True)
+def remember_sent(st, u, limits):
+    """Keep sat(u_k), the command held over the coming step, for the next residual update."""
+    for i in range(u.shape[0]):
+        st[_UPREV, i] = min(max(u[i], -limits[i]), limits[i])
+
+
+@njit(cache=True)
+def decouple(dead, M, C, Ml, Cl):
+    """Ml, Cl = M, C with the dead joints' coupling rows and columns zeroed (the reduced model).
+
+    For a joint locked at q_d (q̇_d = q̈_d = 0) the healthy joints' dynamics are
+    M_hh(q) q̈_h + C_hh(q, q̇) q̇_h + G_h(q) = τ_h: Pinocchio's ``buildReducedModel`` at the lock
+    angle gives exactly these sub-blocks (tests/test_diagnosis.py checks it). The law's rows of a
+    healthy joint then hold no M_hd α̇1_d, C_hd α1_d or λd M_hd e2_d — no compensation of a
+    joint that cannot move. The dead joint keeps its own diagonal entry (its command still
+    probes the actuator, so the diagnoser sees it recover).
+    """
+    n = M.shape[0]
+    for i in range(n):
+        for j in range(n):
+            if i != j and (dead[i] or dead[j]):
+                Ml[i, j] = 0.0
+                Cl[i, j] = 0.0
+            else:
+                Ml[i, j] = M[i, j]
+                Cl[i, j] = C[i, j]
+
+
+class DiagnosisEvent(NamedTuple):
+    """One diagnosis of a run.
+
+    Attributes:
+        t: detection time [s].
+        joint: the joint isolated.
+        kind: a fault kind name (:data:`KIND_NAMES`), "pending" if the run ended before the
+            classification window.
+        classified_at: when the kind was decided [s] (None: pending).
+        effectiveness: α̂ at the end of the alarm (or of the run) — loss of effectiveness.
+        bias: ũ̂ at the end of the alarm [N·m].
+        cleared: when the alarm ended [s] (None: it stood to the end).
+    """
+
+    t: float
+    joint: str
+    kind: str
+    classified_at: float | None
+    effectiveness: float
+    bias: float
+    cleared: float | None
+
+    def as_dict(self) -> dict:
+        """JSON-friendly view."""
+        return dict(self._asdict())
+
+
+def diagnosis_events(t, names, kind, alpha, bias) -> list[DiagnosisEvent]:
+    """The events of a run from its records (kind codes (n, nv), α̂, ũ̂), in time order."""
+    events = []
+    n = len(t)
+    for j, name in enumerate(names):
+        codes = kind[:, j]
+        k = 0
+        while k < n:
+            if codes[k] == HEALTHY:
+                k += 1
+                continue
+            start = k
+            classified = None
+            while k < n and codes[k] != HEALTHY:
+                if classified is None and codes[k] != PENDING:
+                    classified = k
+                k += 1
+            last = k - 1
+            label = KIND_NAMES[int(codes[last])]
+            events.append(DiagnosisEvent(
+                float(t[start]), name, label,
+                None if classified is None else float(t[classified]),
+                float(alpha[last, j]), float(bias[last, j]),
+                float(t[k]) if k < n else None))
+    return sorted(events, key=lambda e: e.t)
+
+
+
+
+
+#: the campaign's diagnosis columns (:func:`diagnosis_score`)
+SCORE_COLUMNS = ("diag_detected", "diag_delay", "diag_joints", "diag_isolated", "diag_kind",
+                 "diag_kind_ok", "diag_alpha_error", "diag_false_alarms")
+#: an alarm raised this long after a transient fault ended is a false alarm [s]
+LATE = 0.5
+
+
+def diagnosis_score(events, fault_kind: str, fault_joints, onset: float, end: float,
+                    value: float) -> dict:
+    """How a run's diagnoses match the fault injected (the campaign's columns).
+
+    Args:
+        events: the run's diagnoses (dicts of :class:`DiagnosisEvent`).
+        fault_kind: the injected kind ("none": a fault-free run).
+        fault_joints: the joints it hits.
+        onset: the fault's onset [s].
+        end: its end [s] (inf for a fault that never ends).
+        value: α for a loss of effectiveness.
+
+    Returns:
+        diag_detected (an alarm on a faulted joint from the onset on), diag_delay [s] (the
+        first such alarm after the onset; None if undetected), diag_joints (the joints alarmed
+        within the fault), diag_isolated (exactly the faulted joints), diag_kind (the kinds
+        named, space-separated), diag_kind_ok (every faulted joint's first alarm names the
+        injected kind), diag_alpha_error (median over the faulted joints of |α̂ − α|, loss of
+        effectiveness only), diag_false_alarms (alarms before the onset, on a joint not hit,
+        or later than :data:`LATE` after a transient fault's end).
+    """
+    joints = set(fault_joints) if fault_kind != "none" else set()
+    within, false = [], 0
+    for e in events:
+        t = float(e["t"])
+        if (fault_kind == "none" or t < onset - 1e-9 or e["joint"] not in joints
+                or t > end + LATE):
+            false += 1
+        else:
+            within.append(e)
+    first: dict = {}
+    for e in within:
+        first.setdefault(e["joint"], e)
+    detected = bool(first)
+    delay = min(float(e["t"]) for e in first.values()) - onset if detected else None
+    kinds = " ".join(sorted({e["kind"] for e in first.values()}))
+    kind_ok = detected and all(e["kind"] == fault_kind for e in first.values())
+    alpha_error = None
+    if fault_kind == "loss_of_effectiveness" and detected:
+        alpha_error = float(np.median([abs(float(e["effectiveness"]) - value)
+                                       for e in first.values()]))
+    return {"diag_detected": detected, "diag_delay": delay,
+            "diag_joints": " ".join(sorted(first)),
+            "diag_isolated": detected and set(first) == joints,
+            "diag_kind": kinds, "diag_kind_ok": bool(kind_ok),
+            "diag_alpha_error": alpha_error, "diag_false_alarms": false}
+
+
+__all__ = ["DEFAULT_DIAGNOSIS", "DiagnosisEvent", "DiagnosisPack", "DiagnosisParams",
+           "DiagnosisSettings", "KIND_NAMES", "accommodate", "decouple", "diagnosis_events",
+           "diagnosis_pack", "diagnosis_score", "diagnosis_step", "known_part", "remember_sent",
+           "SCORE_COLUMNS"]

@@ -1,0 +1,210 @@
+"""Fault diagnosis and accommodation (issue 26): the diagnoser on known injected faults of the
+paper's 2-link arm, no alarm on a fault-free run with friction, the end-effector force and a
+payload mismatch, both engines bit for bit, the reduced model against Pinocchio's
+buildReducedModel, and each accommodation mechanism needed (docs/recovery.md §7)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import ftc_pin
+from ftc_pin.campaign import RobotSource
+from ftc_pin.control.recovery import Recovery
+from ftc_pin.exceptions import InvalidParameter
+from ftc_pin.plant.actuators import (
+    BiasFault,
+    FloatFault,
+    HardOver,
+    LockInPlace,
+    LossOfEffectiveness,
+)
+from ftc_pin.presets.paper import PAPER_GAINS
+from ftc_pin.sim.diagnosis import DiagnosisSettings, decouple, diagnosis_score
+from ftc_pin.sim.scenario import paper_scenario
+from ftc_pin.sim.simulator import simulate
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return ftc_pin.RobotModel.from_urdf(ftc_pin.two_link_urdf())
+
+
+@pytest.fixture(scope="module")
+def heavy():
+    """The paper's arm carrying 1 kg its controller's model lacks (the campaign's payload)."""
+    return RobotSource("paper").plant(1.0)
+
+
+def _run(arm, fault, plant=None, kind="ftbceso", recovery=None, **scenario):
+    sc = replace(paper_scenario(**scenario), faults=(fault,) if fault is not None else ())
+    recovery = Recovery() if recovery is None else recovery
+    return simulate(PAPER_GAINS.controller(kind, arm, recovery=recovery), sc, plant,
+                    on_divergence="record")
+
+
+def test_no_alarm_without_a_fault(arm, heavy):
+    """Friction (51), the end-effector force (50) from 10 s and a 1 kg payload mismatch, no
+    actuator fault: BC and FTBCESO run 30 s without an alarm."""
+    for kind in ("bc", "ftbceso"):
+        result = _run(arm, None, heavy, kind)
+        assert result.diagnoses == [], kind
+        assert np.abs(result.residual[result.t >= 1.0]).max() < 1.0
+
+
+@pytest.mark.parametrize("fault, kind, delay", [
+    (LossOfEffectiveness(onset=12.0, joints=("joint2",), effectiveness=0.5),
+     "loss_of_effectiveness", 0.05),
+    (LossOfEffectiveness(onset=12.0, joints=("joint1",), effectiveness=0.3),
+     "loss_of_effectiveness", 0.05),
+    (BiasFault(onset=12.0, joints=("joint2",), bias=-4.0), "bias", 0.05),
+    (FloatFault(onset=12.2, end=12.5, joints=("joint2",)), "float", 0.05),
+    (HardOver(onset=7.4, end=7.6, direction=1.0, joints=("joint1",)), "hard_over", 0.05),
+    (LockInPlace(onset=9.05, joints=("joint2",)), "lock_in_place", 0.3),
+], ids=["loe j2 0.5", "loe j1 0.3", "bias j2", "float j2", "hard-over j1", "lock j2"])
+def test_known_faults_are_detected_isolated_classified(arm, heavy, fault, kind, delay):
+    """One injected fault (1 kg payload, the force on): the first alarm is on the faulted joint,
+    within ``delay`` of the onset, names the kind, and α̂ is within 0.05 (no alarm elsewhere).
+
+    The permanent lock runs without the payload: with it, the elbow swinging under its held
+    torque raised a false alarm on the shoulder (onset 11.3 s) (the payload's unmodelled J̇ q̇ term
+    beyond the threshold's bound; docs/recovery.md §7, "Limits")."""
+    result = _run(arm, fault, None if isinstance(fault, LockInPlace) else heavy)
+    joint = fault.joints[0]
+    value = getattr(fault, "effectiveness", 1.0)
+    score = diagnosis_score(result.diagnoses, kind, [joint], fault.onset, fault.end, value)
+    assert score["diag_isolated"] and score["diag_false_alarms"] == 0, result.diagnoses
+    assert score["diag_delay"] <= delay, score
+    assert score["diag_kind_ok"], result.diagnoses
+    if kind == "loss_of_effectiveness":
+        assert score["diag_alpha_error"] <= 0.05, result.diagnoses
+
+
+def test_a_transient_fault_is_noticed_to_clear(arm):
+    """A 0.3 s float: the alarm ends once the actuator delivers its command again."""
+    result = _run(arm, FloatFault(onset=12.2, end=12.5, joints=("joint2",)))
+    (event,) = result.diagnoses
+    assert event["cleared"] is not None and 12.5 < event["cleared"] < 13.5
+
+
+def test_the_diagnoser_only_observes_by_default(arm):
+    """Diagnosis on or off, the default law's run is the same bit for bit (Table 3 of the strict
+    law and the default law's extension table cannot move)."""
+    sc = paper_scenario(duration=18.0)
+    controller = PAPER_GAINS.controller("ftbceso", arm)
+    on = simulate(controller, sc)
+    off = simulate(controller, sc, diagnosis=DiagnosisSettings(enabled=False))
+    assert on.diagnoses and not off.diagnoses
+    for key in ("q", "v", "u", "tau", "x_hat"):
+        assert np.array_equal(on.arrays[key], off.arrays[key]), key
+
+
+def test_engines_agree_bit_for_bit_with_accommodation(arm, heavy):
+    """A loss of effectiveness and a lock, accommodated: compiled == Python exactly."""
+    sc = replace(paper_scenario(duration=14.0),
+                 faults=(LossOfEffectiveness(onset=9.0, joints=("joint1",), effectiveness=0.4),
+                         LockInPlace(onset=11.3, joints=("joint2",))))
+    controller = PAPER_GAINS.controller("ftbceso", arm, recovery=Recovery.accommodating())
+    fast = simulate(controller, sc, heavy, engine="compiled")
+    slow = simulate(controller, sc, heavy, engine="python")
+    assert {e["kind"] for e in fast.diagnoses} >= {"loss_of_effectiveness"}
+    assert fast.metadata == slow.metadata
+    for key in ("q", "v", "u", "tau", "x_hat", "residual", "diagnosis_kind", "alpha_hat",
+                "bias_hat"):
+        assert np.array_equal(fast.arrays[key], slow.arrays[key]), key
+
+
+def test_decoupled_model_is_pinocchios_reduced_model(arm):
+    """The law's model with a dead joint (:func:`decouple`) is buildReducedModel's at the lock
+    angle: M_hh, C_hh (locked v = 0), G_h of the full model equal the reduced model's M, C, G."""
+    rng = np.random.default_rng(3)
+    for model in (arm, ftc_pin.RobotModel.from_example("ur5")):
+        full = model.model
+        data = full.createData()
+        for _ in range(5):
+            q = pin.randomConfiguration(full)
+            dead_index = int(rng.integers(full.nv))
+            lock_id = full.getJointId(model.joint_names[dead_index])
+            reduced = pin.buildReducedModel(full, [lock_id], q)
+            rdata = reduced.createData()
+            healthy = [i for i in range(full.nv) if i != dead_index]
+            v = rng.normal(size=full.nv)
+            v[dead_index] = 0.0
+            M = pin.crba(full, data, q).copy()
+            M = np.triu(M) + np.triu(M, 1).T
+            C = pin.computeCoriolisMatrix(full, data, q, v).copy()
+            G = pin.computeGeneralizedGravity(full, data, q).copy()
+            dead = np.zeros(full.nv, dtype=bool)
+            dead[dead_index] = True
+            Ml, Cl = np.empty_like(M), np.empty_like(C)
+            decouple(dead, M, C, Ml, Cl)
+            qh, vh = q[healthy], v[healthy]
+            Mr = pin.crba(reduced, rdata, qh).copy()
+            Mr = np.triu(Mr) + np.triu(Mr, 1).T
+            Cr = pin.computeCoriolisMatrix(reduced, rdata, qh, vh)
+            Gr = pin.computeGeneralizedGravity(reduced, rdata, qh)
+            np.testing.assert_allclose(Ml[np.ix_(healthy, healthy)], Mr, atol=1e-12)
+            np.testing.assert_allclose(Cl[np.ix_(healthy, healthy)], Cr, atol=1e-12)
+            np.testing.assert_allclose(G[healthy], Gr, atol=1e-12)
+            assert not Ml[dead_index, healthy].any() and not Cl[healthy, dead_index].any()
+
+
+def test_bad_diagnosis_settings_raise():
+    with pytest.raises(InvalidParameter):
+        DiagnosisSettings(observer_gain=0.0)
+    with pytest.raises(InvalidParameter):
+        DiagnosisSettings(confirm=0)
+
+
+def _last10(result):
+    """max |e| per joint over the last 10 s (inf: diverged)."""
+    if result.divergence is not None:
+        return np.full(result.nv, np.inf)
+    return np.abs(result.e[result.t >= result.t[-1] - 10.0]).max(axis=0)
+
+
+def test_accommodating_a_lost_elbow_keeps_the_shoulder(arm, heavy):
+    """The elbow's actuator locked for good from 11.34 s (sample 67 of the seed-0 paper
+    campaign, 1 kg payload): FTBCESO's shoulder error over the last 10 s is 2.2 rad without the
+    lost-joint accommodation (the ESO books the dead elbow's command as a disturbance on the
+    shoulder), below BC's with it."""
+    from ftc_pin.campaign import Campaign
+
+    campaign = Campaign.create(RobotSource("paper"), runs=200, seed=0)
+    sc = campaign.scenario_for(campaign.sample(67), arm)
+
+    def shoulder(kind, recovery):
+        result = simulate(PAPER_GAINS.controller(kind, arm, recovery=recovery), sc, heavy,
+                          on_divergence="record")
+        return _last10(result)[0]
+
+    bc = shoulder("bc", Recovery())
+    assert shoulder("ftbceso", Recovery()) > 1.0 > bc
+    assert shoulder("ftbceso", Recovery(accommodate_lost_joint=True)) <= bc
+
+
+def test_accommodating_a_compounded_loss_of_effectiveness(arm, heavy):
+    """The paper scenario's own faults (α = 0.6 from 15 s, ũ = 5 N·m from 20 s, both joints) on
+    top of α = 0.21 on the elbow from 12 s (0.13 in all), 1 kg payload: FTBCESO oscillates at
+    0.4 rad without the effectiveness accommodation, holds max |e| ≤ 0.05 rad with it."""
+    from ftc_pin.plant.actuators import paper_faults
+
+    sc = replace(paper_scenario(), faults=paper_faults() + (
+        LossOfEffectiveness(onset=12.0, joints=("joint2",), effectiveness=0.21),))
+
+    def final(recovery):
+        result = simulate(PAPER_GAINS.controller("ftbceso", arm, recovery=recovery), sc, heavy,
+                          on_divergence="record")
+        return _last10(result).max()
+
+    assert final(Recovery()) > 0.2
+    assert final(Recovery(accommodate_effectiveness=True)) <= 0.05
+
+
+def test_strict_law_has_no_accommodation():
+    assert not Recovery.strict().accommodate_effectiveness
+    assert not Recovery.strict().accommodate_lost_joint
+    assert Recovery.accommodating().accommodate_lost_joint
