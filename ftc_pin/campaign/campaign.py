@@ -318,8 +318,9 @@ class Campaign:
         row.update({k: m[k] for k in METRIC_COLUMNS})
         row.update(self._fault_columns(s, outcome.result))
         joints = list(self.joint_names) if s.fault_joint == "all" else [s.fault_joint]
-        row.update(diagnosis_score(outcome.result.diagnoses, s.fault_kind, joints, s.fault_onset,
-                                   s.fault_end, s.fault_value))
+        events = outcome.result.diagnoses if outcome.result is not None else []
+        row.update(diagnosis_score(events, s.fault_kind, joints, s.fault_onset, s.fault_end,
+                                   s.fault_value))
         row.update(status=outcome.status, diverged=outcome.diverged,
                    diverged_at=outcome.diverged_at, error=outcome.message)
         return row
