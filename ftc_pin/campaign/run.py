@@ -108,7 +108,8 @@ def run_campaign(campaign: Campaign, out_dir, *, workers: int = 1, scheduler: st
     Writes ``DIR/campaign.json`` (the description and its fingerprint),
     ``DIR/runs.csv`` (appended as tasks finish; rewritten sorted at the end),
     and when the campaign is complete ``DIR/summary.json``, the plots
-    ``DIR/ise_by_controller.png`` and ``DIR/violation_rate_vs_magnitude.png``
+    ``DIR/ise_by_controller.png``, ``DIR/violation_rate_vs_magnitude.png`` and
+    ``DIR/diagnosis_confusion.png``
     (``plots``), and ``DIR/runs.parquet`` (``parquet``; needs pyarrow).
 
     Args:
@@ -149,6 +150,7 @@ def run_campaign(campaign: Campaign, out_dir, *, workers: int = 1, scheduler: st
 #: The files a campaign writes into its folder (declared before any run).
 CAMPAIGN_FILES = ("campaign.json", "runs.csv", "summary.json", "runs.parquet",
                   "ise_by_controller.png", "violation_rate_vs_magnitude.png", "envelope.png",
+                  "diagnosis_confusion.png",
                   "league.json", "league.md", "league.png", PROVENANCE_FILE)
 
 

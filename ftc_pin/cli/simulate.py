@@ -97,7 +97,13 @@ def cmd_simulate(args) -> int:
               f"{', MuJoCo ' + args.mujoco_integrator if args.plant == 'mujoco' else ''}) vs "
               f"controller model {robot.name} ({robot.total_mass:.3f} kg)")
     start = time.perf_counter()
-    recovery = Recovery.strict() if args.strict else None
+    if args.strict and args.accommodate:
+        from ftc_pin.exceptions import UsageError
+
+        raise UsageError("--strict is the paper's law without any mechanism; drop --accommodate "
+                         "or --strict.")
+    recovery = (Recovery.strict() if args.strict
+                else Recovery.accommodating() if args.accommodate else None)
     run = run_arm(robot, controllers=kinds, scenario=scenario, gains=gains, plant=plant,
                   progress=None if args.quiet else Progress(), engine=args.engine,
                   recovery=recovery)
@@ -185,6 +191,9 @@ def register(sub) -> None:
                    help="also render key-moment PNGs and replay.html (needs Chromium)")
     p.add_argument("--strict", action="store_true",
                    help="the paper's literal law: no fault-recovery mechanism (docs/recovery.md)")
+    p.add_argument("--accommodate", action="store_true",
+                   help="act on the fault diagnoser's findings: scale a lost effectiveness, take "
+                        "a locked or floating joint out of the model (docs/recovery.md §7)")
     p.add_argument("--engine", choices=["auto", "compiled", "python"], default="auto",
                    help="simulation loop: compiled where possible (default), or Python")
     p.set_defaults(func=cmd_simulate)

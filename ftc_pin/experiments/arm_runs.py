@@ -126,10 +126,30 @@ def controller_summary(result, scenario: Scenario) -> dict:
              "lost_joints": [] if d is not None else lost_joints(result),
              "saturated_fraction": (min(1.0, m["saturation_time"] / scenario.duration)
                                     if scenario.duration > 0 else 0.0),
-             "warnings": warnings}
+             "warnings": warnings,
+             "diagnosis": [_json_safe(e) for e in result.diagnoses]}
     entry.update({k: (None if isinstance(v, float) and not math.isfinite(v) else v)
                   for k, v in m.items()})
     return entry
+
+
+def _json_safe(event: dict) -> dict:
+    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+            for k, v in event.items()}
+
+
+def diagnosis_lines(summary: dict) -> list[str]:
+    """One printed line per fault diagnosis of each controller's run."""
+    lines = []
+    for kind, m in summary["controllers"].items():
+        for e in m.get("diagnosis") or []:
+            est = (f", α̂ = {e['effectiveness']:.3f}" if e["kind"] == "loss_of_effectiveness"
+                   else f", ũ̂ = {e['bias']:.3g} N·m" if e["kind"] in ("bias", "lock_in_place")
+                   else "")
+            cleared = "" if e["cleared"] is None else f", cleared at {e['cleared']:.3f} s"
+            lines.append(f"{kind}: fault diagnosed at t = {e['t']:.3f} s on {e['joint']}: "
+                         f"{e['kind'].replace('_', ' ')}{est}{cleared}")
+    return lines
 
 
 def summary_table(summary: dict) -> str:
@@ -152,7 +172,7 @@ def summary_table(summary: dict) -> str:
                         "(outside the nominal funnel for the last second)")
                      + (f", saturated {100 * m['saturated_fraction']:.0f} % of the run"
                         if m.get("warnings") else ""))
-    return "\n".join(lines)
+    return "\n".join(lines + diagnosis_lines(summary))
 
 
 def diverged(summary: dict) -> list[str]:
