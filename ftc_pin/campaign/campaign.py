@@ -63,6 +63,7 @@ from ftc_pin.campaign.table import (
 )
 from ftc_pin.control.backstepping import PAPER_CONTROLLERS
 from ftc_pin.control.gains import GainSet
+from ftc_pin.control.recovery import Recovery
 from ftc_pin.control.registry import controller_names, import_laws, law_modules
 from ftc_pin.exceptions import InvalidParameter, ResourceLimit
 from ftc_pin.plant.disturbances import ExternalForce
@@ -111,6 +112,8 @@ class Campaign:
         law_modules: the modules registering the controllers (set from ``controllers``).
         mujoco: :class:`~ftc_pin.plant.mujoco_plant.MujocoOptions` to simulate every run on
             the MuJoCo plant (with the sample's payload), or None for Pinocchio's.
+        accommodate: every controller acts on the fault diagnoser's findings
+            (:meth:`~ftc_pin.control.recovery.Recovery.accommodating`; docs/recovery.md §7).
     """
 
     robot: RobotSource
@@ -124,6 +127,7 @@ class Campaign:
     joint_names: tuple[str, ...] = field(default=(), compare=False)
     law_modules: tuple[str, ...] = field(default=(), compare=False)
     mujoco: Any = None
+    accommodate: bool = False
 
     def __post_init__(self):
         kinds = tuple(str(k).lower() for k in self.controllers)
@@ -152,7 +156,7 @@ class Campaign:
     def create(cls, robot: RobotSource, *, scenario: Scenario | None = None,
                gains: GainSet | None = None, spec: CampaignSpec | None = None,
                controllers: Sequence[str] = PAPER_CONTROLLERS, runs: int = 10, seed: int = 0,
-               batch_size: int = 8, mujoco=None) -> "Campaign":
+               batch_size: int = 8, mujoco=None, accommodate: bool = False) -> "Campaign":
         """A campaign on ``robot``; the default scenario and gains are the arm's.
 
         Defaults: for the paper's arm, :func:`~ftc_pin.sim.scenario.paper_scenario`
@@ -181,7 +185,8 @@ class Campaign:
         spec = (spec or CampaignSpec()).resolved(model, scenario)
         return cls(robot=robot, scenario=scenario, gains=gains, spec=spec,
                    controllers=tuple(controllers), runs=runs, seed=seed, batch_size=batch_size,
-                   joint_names=tuple(model.joint_names), mujoco=mujoco)
+                   joint_names=tuple(model.joint_names), mujoco=mujoco,
+                   accommodate=bool(accommodate))
 
     # ------------------------------------------------------------ samples
     def sample(self, sample_id: int) -> Sample:
@@ -279,6 +284,7 @@ class Campaign:
         """
         import_laws(self.law_modules)      # a worker process learns the campaign's laws
         robot = self.robot.load()
+        recovery = Recovery.accommodating() if self.accommodate else None
         rows: list[dict[str, Any]] = []
         for i in sample_ids:
             s = self.sample(i)
@@ -290,7 +296,8 @@ class Campaign:
                 continue
             for kind in self.controllers:
                 try:
-                    outcome = run_outcome(self.gains.controller(kind, robot), scenario,
+                    outcome = run_outcome(self.gains.controller(kind, robot, recovery=recovery),
+                                          scenario,
                                           None if plant is robot else plant, keep_result=True)
                 except Exception as exc:  # noqa: BLE001 - an unexpected error: this run's row
                     logger.warning("sample %d, %s failed: %s", s.id, kind, exc)
@@ -352,6 +359,7 @@ class Campaign:
             "controllers": list(self.controllers), "runs": self.runs, "seed": self.seed,
             "joint_names": list(self.joint_names),
             "spec": self.spec.as_dict(), "gains": self.gains.as_dict(),
+            **({"accommodate": True} if self.accommodate else {}),
             **({"plant": {"engine": "mujoco", **self.mujoco.as_dict()}}
                if self.mujoco is not None else {}),
             "scenario": {"duration": sc.duration, "dt": sc.dt, "integrator": sc.integrator,

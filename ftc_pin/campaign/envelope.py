@@ -28,8 +28,9 @@ def _kinds(rows) -> list[str]:
 
 
 def fault_summary(rows: list, controllers: Sequence[str]) -> dict:
-    """{fault kind: {controller: {...}}}: runs, success rate, ISE median/p90, recovery median.
+    """{fault kind: {controller: {...}}}: runs, success rate, ISE, recovery, diagnosis.
 
+    The diagnoser's cells: detection, isolation, kind and estimate (:func:`_diagnosis_cells`).
     ISE quantiles are over the runs that did not diverge (a diverged run's ISE is inf and is
     counted in the success rate instead); the recovery median is over transient faults.
     """
@@ -51,8 +52,30 @@ def fault_summary(rows: list, controllers: Sequence[str]) -> dict:
                 "ise_p90": float(np.quantile(ise, 0.9)) if ise.size else None,
                 "recovery_median": float(np.median(rec)) if rec.size else None,
                 "recovered_within_limit": (float(np.mean(rec <= 2.0)) if rec.size else None),
+                **_diagnosis_cells(rs),
             }
     return out
+
+
+def _diagnosis_cells(rows) -> dict:
+    """The diagnoser over one (fault kind, controller) cell.
+
+    Detected share; over the detected: isolated and kind-correct shares, median delay [s],
+    median |α̂ − α|; runs with a false alarm.
+    """
+    rows = [r for r in rows if r.get("diag_detected") is not None]
+    det = [r for r in rows if r["diag_detected"]]
+    delays = [r["diag_delay"] for r in det if r.get("diag_delay") is not None]
+    alpha = [r["diag_alpha_error"] for r in det if r.get("diag_alpha_error") is not None]
+
+    def share(sel, key):
+        return float(np.mean([bool(r[key]) for r in sel])) if sel else None
+    return {"detected_rate": share(rows, "diag_detected"),
+            "isolated_rate": share(det, "diag_isolated"),
+            "kind_rate": share(det, "diag_kind_ok"),
+            "delay_median": float(np.median(delays)) if delays else None,
+            "alpha_error_median": float(np.median(alpha)) if alpha else None,
+            "false_alarm_runs": sum(int(r.get("diag_false_alarms") or 0) > 0 for r in rows)}
 
 
 def paired_comparison(rows: list, controllers: Sequence[str], baseline: str = "bc") -> dict:

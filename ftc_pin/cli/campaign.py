@@ -148,7 +148,7 @@ def cmd_campaign(args) -> int:
                                    n for names in args.controllers for n in names)),
                                runs=args.runs, seed=args.seed,
                                mujoco=mujoco_options_from_args(args),
-                               batch_size=args.batch_size)
+                               batch_size=args.batch_size, accommodate=args.accommodate)
     where = (f"Dask scheduler {args.scheduler}" if args.scheduler
              else f"{args.workers} local worker processes" if args.workers > 1
              else "this process")
@@ -219,6 +219,9 @@ def register(sub) -> None:
     p.add_argument("--initial-error", type=nonnegative_float, metavar="RAD", default=None,
                    help="half-width of the initial-error perturbation (default 0.05 rad)")
     p.add_argument("--parquet", action="store_true", help="also write runs.parquet (pyarrow)")
+    p.add_argument("--accommodate", action="store_true",
+                   help="every controller acts on the fault diagnoser's findings (scaled "
+                        "effectiveness, lost joints out of the model; docs/recovery.md §7)")
     p.add_argument("--no-plots", action="store_true",
                    help="skip the campaign's summary figures")
     p.set_defaults(func=cmd_campaign)

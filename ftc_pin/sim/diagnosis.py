@@ -59,11 +59,12 @@ is decided from (α̂, ũ̂) — the torque the joint delivers is α̂ ū + ũ̂
 - otherwise a **loss of effectiveness** α̂.
 
 The estimates keep updating while the alarm stands. **Clearing**: the alarm ends when the
-innovation is below the threshold and either the fit says the actuator is healthy again
-(|α̂ − 1| < ``unit``, |ũ̂| below the threshold) or the fault *as classified* predicts a deviation
-at the present command, |â_c ū + ũ̂_c| > 2 θ_i, that the residual does not show — both for
-``clear_time`` seconds. (A loss of effectiveness while its command passes through zero predicts
-nothing and is kept.)
+innovation is below the threshold and the fit says the actuator is healthy again
+(|α̂ − 1| < ``unit``, |ũ̂| below the threshold) for ``clear_time`` seconds. When the fault *as
+classified* predicts a deviation at the present command, |â_c ū + ũ̂_c| > 2 θ_i, that the
+residual does not show, the fault has ended or changed: the fit restarts from "healthy" and the
+kind is decided anew while the alarm stands (a float that ended clears within ``clear_time`` of
+the restart; a bias added to a loss of effectiveness is re-fitted as both).
 
 **Accommodation** (switched by :class:`~ftc_pin.control.recovery.Recovery`; the skeleton applies
 it, docs/recovery.md §7): a joint classified loss of effectiveness or bias gets
@@ -91,8 +92,9 @@ KIND_NAMES = {PENDING: "pending", LOE: "loss_of_effectiveness", BIAS: "bias",
 
 # rows of the per-joint state (ROWS, nv)
 _R, _I, _P0, _BETA, _UPREV, _UBAR, _PHIBAR, _TA, _TB, _PAA, _PAB, _PBB, _KIND, _TDET, \
-    _CLEAR, _COUNT, _UPRE, _VBAR, _PHI, _RPREV, _TAC, _TBC = range(22)
-ROWS = 22
+    _CLEAR, _COUNT, _UPRE, _VBAR, _PHI, _RPREV, _TAC, _TBC, _JPX, _JPY, _JPZ, _SA, _SB = \
+    range(27)
+ROWS = 27
 #: the fault fit's prior variance of α − 1 is PRIOR_A / u_m² per (N·m)² of residual noise (the
 #: bias's is (5 % u_m)²): a first sample is read as a bias, α moves once the command does
 PRIOR_A = 100.0
@@ -266,8 +268,21 @@ def diagnosis_step(p, st, sc, gravity, jac, work, dead, k, t, dt, v, M, C, G, fo
     beta = work[0]
     phi = work[1]
     known_part(v, M, C, G, jac, force_on, force, fv, fc, beta)
-    for i in range(nv):                              # φ = J_linᵀ g
-        phi[i] = jac[0, i] * gravity[0] + jac[1, i] * gravity[1] + jac[2, i] * gravity[2]
+    # φ = J_linᵀ (g − J̇ q̇), J̇ q̇ from the Jacobian's change over the last step
+    drift = work[2]
+    for c in range(3):
+        s = 0.0
+        if sc[_STARTED] != 0.0:
+            for j in range(nv):
+                s += (jac[c, j] - st[_JPX + c, j]) * v[j]
+            s /= dt
+        drift[c] = s
+    for i in range(nv):
+        phi[i] = (jac[0, i] * (gravity[0] - drift[0]) + jac[1, i] * (gravity[1] - drift[1])
+                  + jac[2, i] * (gravity[2] - drift[2]))
+    for c in range(3):
+        for j in range(nv):
+            st[_JPX + c, j] = jac[c, j]
     gain = p.k_o * dt
     if sc[_STARTED] == 0.0:
         for i in range(nv):
@@ -336,6 +351,9 @@ def diagnosis_step(p, st, sc, gravity, jac, work, dead, k, t, dt, v, M, C, G, fo
         # δ_{k-1} = ρ_{k-1} + (ρ_k − ρ_{k-1}) / (K_O dt), paired with the command then held
         delta = st[_RPREV, i] + (rho - st[_RPREV, i]) / gain
         st[_RPREV, i] = rho
+        g1 = 0.0
+        g2 = 0.0
+        err = 0.0
         x = st[_UPREV, i]
         lever = np.sqrt(jac[0, i] * jac[0, i] + jac[1, i] * jac[1, i] + jac[2, i] * jac[2, i])
         thr = (p.floor * limits[i] + p.velocity * abs(v[i])
@@ -381,14 +399,23 @@ def diagnosis_step(p, st, sc, gravity, jac, work, dead, k, t, dt, v, M, C, G, fo
             scaled = st[_PAA, i] * limits[i] * limits[i] / PRIOR_A
             if kind == PENDING:                  # has the deviation gone (a short fault)?
                 if abs(delta) <= 0.5 * thr:
-                    st[_CLEAR, i] = t if st[_CLEAR, i] < 0.0 else st[_CLEAR, i]
+                    if st[_CLEAR, i] < 0.0:          # the fit as it stood while the fault acted
+                        st[_CLEAR, i] = t
+                        st[_SA, i] = st[_TA, i] - g1 * err
+                        st[_SB, i] = st[_TB, i] - g2 * err
                 else:
                     st[_CLEAR, i] = -1.0
             gone = kind == PENDING and st[_CLEAR, i] >= 0.0 and t - st[_CLEAR, i] >= 4.5 * dt
+            if gone:                                 # a short fault: judge it by that fit
+                alpha = 1.0 + st[_SA, i]
+                b = st[_SB, i]
             if kind == PENDING and ((waited >= p.window and scaled <= p.confidence)
                                     or waited >= p.window_max or gone):
                 st[_CLEAR, i] = -1.0
-                if alpha < p.dead:
+                if abs(alpha - 1.0) < p.unit and abs(b) <= thr:
+                    kind = HEALTHY          # nothing left to explain: the fault has gone
+                    st[_COUNT, i] = 0.0
+                elif alpha < p.dead:
                     # the torque delivered is then b̂: the nearest of 0 (float), the torque
                     # held before the alarm (lock) and ±u_m (hard-over)
                     pre = st[_UPRE, i]
@@ -406,12 +433,26 @@ def diagnosis_step(p, st, sc, gravity, jac, work, dead, k, t, dt, v, M, C, G, fo
                 st[_TAC, i] = st[_TA, i]
                 st[_TBC, i] = b
             # clearing: the fit healthy again and the innovation small, for clear_time
-            if kind != PENDING:
+            if kind != PENDING and kind != HEALTHY:
                 # the fit is healthy again, or the fault as classified predicts a deviation at
                 # the present command that the residual does not show
                 predicted = st[_TAC, i] * st[_UBAR, i] + st[_TBC, i]
-                healthy = abs(rho) <= thr and ((abs(alpha - 1.0) < p.unit and abs(b) <= thr)
-                                               or abs(predicted) > 2.0 * thr)
+                if abs(rho) <= thr and abs(predicted) > 2.0 * thr and st[_CLEAR, i] < 0.0:
+                    # the fault as classified predicts a deviation the residual does not show:
+                    # it has ended or changed — the fit starts again from "healthy" and the
+                    # kind is decided anew (the alarm stands meanwhile)
+                    st[_TA, i] = 0.0
+                    st[_TB, i] = 0.0
+                    st[_TAC, i] = 0.0
+                    st[_TBC, i] = 0.0
+                    st[_PAA, i] = PRIOR_A / (limits[i] * limits[i])
+                    st[_PAB, i] = 0.0
+                    st[_PBB, i] = (0.05 * limits[i]) ** 2
+                    st[_TDET, i] = t
+                    kind = PENDING
+                healthy = abs(rho) <= thr and abs(alpha - 1.0) < p.unit and abs(b) <= thr
+                if kind == PENDING:
+                    healthy = False
                 if healthy:
                     if st[_CLEAR, i] < 0.0:
                         st[_CLEAR, i] = t
@@ -494,8 +535,8 @@ class DiagnosisEvent(NamedTuple):
     Attributes:
         t: detection time [s].
         joint: the joint isolated.
-        kind: a fault kind name (:data:`KIND_NAMES`), "pending" if the run ended before the
-            classification window.
+        kind: a fault kind name (:data:`KIND_NAMES`): the last kind decided during the alarm
+            ("pending": none was, the run or the deviation ended first).
         classified_at: when the kind was decided [s] (None: pending).
         effectiveness: α̂ at the end of the alarm (or of the run) — loss of effectiveness.
         bias: ũ̂ at the end of the alarm [N·m].
@@ -533,7 +574,8 @@ def diagnosis_events(t, names, kind, alpha, bias) -> list[DiagnosisEvent]:
                     classified = k
                 k += 1
             last = k - 1
-            label = KIND_NAMES[int(codes[last])]
+            named = [c for c in codes[start:k] if c != PENDING]
+            label = KIND_NAMES[int(named[-1])] if named else KIND_NAMES[PENDING]
             events.append(DiagnosisEvent(
                 float(t[start]), name, label,
                 None if classified is None else float(t[classified]),
