@@ -216,7 +216,8 @@ class DiagnosisPack(NamedTuple):
         scalars: [m̂ (kg), its RLS P, started], updated in place.
         gravity: the world gravity vector (3,) [m/s²] (the payload regressor J_linᵀ g).
         jac: scratch (3, nv) for the end-effector Jacobian.
-        work: scratch (3, nv).
+        work: scratch (3, max(nv, 3)): rows 0 and 1 per joint, row 2 also a 3-vector (J̇ q̇,
+            J ā) — a one- or two-joint arm's row of nv would be written past its end.
         dead: per joint, True while the joint is taken out of the law's model (written here).
     """
 
@@ -238,7 +239,8 @@ def diagnosis_pack(settings: DiagnosisSettings, nv: int, dt: float, gravity,
     state[_CLEAR] = -1.0
     return DiagnosisPack(settings.params(dt, accommodate_effectiveness, accommodate_lost),
                          state, np.zeros(3), np.ascontiguousarray(gravity, dtype=float),
-                         np.zeros((3, nv)), np.zeros((3, nv)), np.zeros(nv, dtype=np.bool_))
+                         np.zeros((3, nv)), np.zeros((3, max(nv, 3))),
+                         np.zeros(nv, dtype=np.bool_))
 
 
 @njit(cache=True)

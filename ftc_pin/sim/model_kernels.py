@@ -207,7 +207,8 @@ def model_jacobian(m, q, out) -> None:
     if isinstance(m, NativeKernel):
         _native_jacobian(m, q, out)
     else:
-        out[:] = m.fast_ee_jacobian(q)[:3]
+        # (6, nv); a one-joint model's Pinocchio Jacobian may come back as (6,)
+        out[:] = np.asarray(m.fast_ee_jacobian(q)).reshape(6, -1)[:3]
 
 
 def model_integrate(m, q, dq, out) -> None:
