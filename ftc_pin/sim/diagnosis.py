@@ -343,7 +343,8 @@ def diagnosis_step(p, st, sc, gravity, jac, work, dead, k, t, dt, v, M, C, G, fo
                 num += st[_PHI, i] * (st[_R, i] - sc[_M] * st[_PHI, i])
                 den += st[_PHI, i] * st[_PHI, i]
         pm = sc[_PM] / p.lam_payload
-        pm = pm / (1.0 + pm * den)
+        d1 = 1.0 + pm * den
+        pm = pm / d1 if (d1 > 1e-9 and d1 < 1e300) else 1.0
         sc[_PM] = pm
         m = sc[_M] + pm * num
         sc[_M] = m if m > 0.0 else 0.0
@@ -385,6 +386,13 @@ def diagnosis_step(p, st, sc, gravity, jac, work, dead, k, t, dt, v, M, C, G, fo
             g1 = paa * x + pab
             g2 = pab * x + pbb
             den = 1.0 + x * g1 + g2
+            if not (den > 1e-9 and den < 1e300):  # P lost its definiteness (covariance windup
+                paa = PRIOR_A / (limits[i] * limits[i])   # over a long, unexcited alarm):
+                pab = 0.0                                 # back to the prior
+                pbb = (0.05 * limits[i]) ** 2
+                g1 = paa * x
+                g2 = pbb
+                den = 1.0 + x * g1 + g2
             g1 /= den
             g2 /= den
             err = delta - (st[_TA, i] * x + st[_TB, i])
