@@ -18,6 +18,7 @@ import json
 import sys
 
 from ftc_pin._outputs import OutputFolder, write_text
+from ftc_pin._validation import number
 from ftc_pin.control.registry import parse_controllers
 from ftc_pin.exceptions import FtcPinError
 from ftc_pin.experiments.plant_mismatch import (
@@ -44,6 +45,7 @@ def main() -> int:
     p.add_argument("--no-show", action="store_true", help="(kept for CI; nothing is shown)")
     args = p.parse_args()
     try:
+        number("--duration", args.duration, low=0.0, low_open=True, unit="s")
         controllers = parse_controllers(args.controllers)
         folder = OutputFolder(args.out, command="plant-mismatch", names=FILES, force=args.force)
         robots = [paper_robot() if a == "paper" else load_arm(robot=a) for a in args.arms]
