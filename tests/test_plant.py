@@ -79,8 +79,7 @@ def test_bravo7_payload_plant_has_the_model_limits():
     """`--robot bravo7_no_ee --payload 1.0`: infinite/weak URDF limits estimated in model and plant."""
     import example_robot_data
 
-    if "bravo7_no_ee" not in example_robot_data.ROBOTS:
-        pytest.skip("example-robot-data has no bravo7_no_ee")
+    assert "bravo7_no_ee" in example_robot_data.ROBOTS   # the installed package ships it
     model = load_arm(robot="bravo7_no_ee")
     assert model.intake.effort_estimated and np.all(np.isfinite(model.effort_limit))
     assert_same_decisions(with_payload(model, 1.0), model, 1.0)

@@ -38,8 +38,7 @@ def _committed(folder: str) -> list[Path]:
 def test_every_committed_result_file_has_a_complete_record():
     """Each file of results/, docs/studies/, docs/figures/ is named by a record with every key."""
     files = [p for d in RESULT_DIRS for p in _committed(d)]
-    if not files:
-        pytest.skip("not a git checkout")
+    assert files, "git ls-files found no committed result file (the suite runs in a git clone)"
     missing, incomplete = [], []
     for path in files:
         rec = record_for(path)
