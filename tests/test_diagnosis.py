@@ -23,7 +23,8 @@ from ftc_pin.plant.actuators import (
     LossOfEffectiveness,
 )
 from ftc_pin.presets.paper import PAPER_GAINS
-from ftc_pin.sim.diagnosis import DiagnosisSettings, decouple, diagnosis_score
+from ftc_pin.sim.diagnosis import DiagnosisSettings, decouple
+from ftc_pin.sim.diagnosis_events import accepted_kinds, diagnosis_score
 from ftc_pin.sim.scenario import paper_scenario
 from ftc_pin.sim.simulator import simulate
 
@@ -84,10 +85,16 @@ def test_known_faults_are_detected_isolated_classified(arm, heavy, fault, kind, 
 
 
 def test_a_transient_fault_is_noticed_to_clear(arm):
-    """A 0.3 s float: the alarm ends once the actuator delivers its command again."""
+    """A 0.3 s float: the diagnosis ends once the actuator delivers its command again (the
+    restart ends it; what follows is at most a check withdrawn undecided), and the arm is back
+    on the full model within 1 s of the fault's end."""
     result = _run(arm, FloatFault(onset=12.2, end=12.5, joints=("joint2",)))
-    (event,) = result.diagnoses
-    assert event["cleared"] is not None and 12.5 < event["cleared"] < 13.5
+    first, *rest = result.diagnoses
+    assert first["kind"] == "float" and first["cleared"] is not None
+    assert 12.5 < first["cleared"] < 13.5
+    assert all(e["kind"] == "pending" and e["cleared"] is not None and e["cleared"] < 13.5
+               for e in rest), rest
+    assert not result.diagnosis_kind[result.t >= 13.5].any()
 
 
 def test_the_diagnoser_only_observes_by_default(arm):
@@ -208,3 +215,77 @@ def test_strict_law_has_no_accommodation():
     assert not Recovery.strict().accommodate_effectiveness
     assert not Recovery.strict().accommodate_lost_joint
     assert Recovery.accommodating().accommodate_lost_joint
+
+
+def _event(t, joint, kind, alpha=1.0):
+    return {"t": t, "joint": joint, "kind": kind, "classified_at": None, "effectiveness": alpha,
+            "bias": 0.0, "cleared": None}
+
+
+def test_a_lock_scored_by_what_it_delivers():
+    """A lock holding 1 % of u_m delivers what a float does (either name is right, flagged as
+    the equivalence); one holding 30 % must be named a lock; one at 99 % may be a hard-over."""
+    assert accepted_kinds("lock_in_place", 1.0, 100.0) == {"lock_in_place", "float"}
+    assert accepted_kinds("lock_in_place", 30.0, 100.0) == {"lock_in_place"}
+    assert accepted_kinds("lock_in_place", -99.0, 100.0) == {"lock_in_place", "hard_over"}
+    assert accepted_kinds("float", 0.0, 100.0) == {"float"}
+    near = diagnosis_score([_event(9.1, "j2", "float")], "lock_in_place", ["j2"], 9.0, 9.5, 0.0,
+                           held={"j2": 1.0}, limits={"j2": 100.0})
+    assert near["diag_kind_ok"] and near["diag_kind_equivalent"]
+    far = diagnosis_score([_event(9.1, "j2", "float")], "lock_in_place", ["j2"], 9.0, 9.5, 0.0,
+                          held={"j2": 30.0}, limits={"j2": 100.0})
+    assert not far["diag_kind_ok"] and not far["diag_kind_equivalent"]
+
+
+def test_isolation_coverage_and_withdrawn_alarms_scored():
+    """A healthy joint alarmed during the fault breaks isolation (and is no false alarm); a
+    fault on every joint that shows on some is isolated with its coverage below 1; an alarm
+    withdrawn undecided is passed over for the kind, not for the delay."""
+    blamed = diagnosis_score([_event(9.01, "j1", "bias"), _event(9.02, "j2", "bias")], "bias",
+                             ["j1"], 9.0, np.inf, 0.0)
+    assert blamed["diag_detected"] and not blamed["diag_isolated"]
+    assert blamed["diag_false_alarms"] == 0
+    part = diagnosis_score([_event(9.01, "j1", "loss_of_effectiveness", 0.4)],
+                           "loss_of_effectiveness", ["j1", "j2"], 9.0, np.inf, 0.4)
+    assert part["diag_isolated"] and part["diag_coverage"] == 0.5 and part["diag_kind_ok"]
+    assert part["diag_alpha_error"] == pytest.approx(0.0)
+    withdrawn = diagnosis_score([_event(9.01, "j1", "pending"), _event(9.3, "j1", "bias")],
+                                "bias", ["j1"], 9.0, np.inf, 0.0)
+    assert withdrawn["diag_kind_ok"] and withdrawn["diag_delay"] == pytest.approx(0.01)
+    undecided = diagnosis_score([_event(9.01, "j1", "pending")], "bias", ["j1"], 9.0, np.inf,
+                                0.0)
+    assert undecided["diag_detected"] and not undecided["diag_kind_ok"]
+    assert undecided["diag_kind"] == "pending"
+    late = diagnosis_score([_event(10.6, "j1", "float")], "float", ["j1"], 9.0, 10.0, 0.0)
+    assert not late["diag_detected"] and late["diag_false_alarms"] == 1
+
+
+def test_decide_kind_names_what_the_joint_delivers():
+    """α̂ ≈ 0: the delivered torque α̂ x + ũ̂ near 0 is a float, near ±u_m a hard-over, near the
+    torque delivered before the alarm a lock; α̂ ≈ 1 with an offset a bias; else a loss of
+    effectiveness; nothing left to explain: healthy."""
+    from ftc_pin.sim.diagnosis import BIAS, FLOAT, HARD_OVER, HEALTHY, LOCK, LOE, decide_kind
+
+    def kind(alpha, b, x=40.0, pre=35.0, tol=2.0):
+        return decide_kind(alpha, b, x, pre, 1.0, 100.0, 0.05, 0.08, tol)
+    assert kind(0.01, 0.5) == FLOAT
+    assert kind(0.01, -99.0) == HARD_OVER            # delivers -98.6: within tol of -u_m
+    assert kind(-0.02, 36.0) == LOCK                 # delivers 35.2: the torque held
+    assert kind(0.01, 5.0, pre=20.0) == FLOAT        # 5.4 nearer 0 than 20 or 100
+    assert kind(0.01, 70.0, pre=40.0) == HARD_OVER   # 70.4 nearer 100 than 40
+    assert kind(1.01, -4.0) == BIAS
+    assert kind(0.5, 0.0) == LOE
+    assert kind(1.0, 0.5) == HEALTHY
+
+
+def test_a_lock_read_first_as_a_loss_of_effectiveness_is_renamed():
+    """UR5, sample 20 of the calibration seed: the shoulder-lift actuator locks at -73 N·m while
+    the command ramps; the first decision (50 ms in, α̂ ≈ 0.2) read a loss of effectiveness,
+    and the kind now follows the fit once it is confident (α̂ ≈ 0.002): a lock."""
+    from ftc_pin.campaign import Campaign
+
+    campaign = Campaign.create(RobotSource("example", "ur5"), runs=21, seed=1,
+                               controllers=("ftbceso",))
+    (row,) = campaign.run_samples([20])
+    assert row["fault_kind"] == "lock_in_place" and row["fault_joint"] == "shoulder_lift_joint"
+    assert row["diag_isolated"] and row["diag_kind"] == "lock_in_place", row

@@ -23,6 +23,7 @@ ARGS = {
     "campaign_table.py": ["--demo"],
     "plant_gap.py": ["--duration", "0.5"],
     "plant_mismatch.py": ["--arms", "paper", "--controllers", "bc", "--duration", "0.5"],
+    "diagnosis_calibration.py": ["--arms", "paper", "--runs", "1", "--duration", "2"],
 }
 
 

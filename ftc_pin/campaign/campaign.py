@@ -67,7 +67,7 @@ from ftc_pin.control.recovery import Recovery
 from ftc_pin.control.registry import controller_names, import_laws, law_modules
 from ftc_pin.exceptions import InvalidParameter, ResourceLimit
 from ftc_pin.plant.disturbances import ExternalForce
-from ftc_pin.sim.diagnosis import diagnosis_score
+from ftc_pin.sim.diagnosis_events import diagnosis_score
 from ftc_pin.sim.fault_metrics import funnel_resets, lost_joints, position_range_exits, recovery_time
 from ftc_pin.sim.outcome import RunOutcome, failed_outcome, run_outcome
 from ftc_pin.sim.scenario import Scenario
@@ -291,6 +291,9 @@ class Campaign:
             try:
                 scenario = self.scenario_for(s, robot)
                 plant = self.robot.plant(s.payload_kg, self.mujoco)
+                limits = dict(zip(self.joint_names, np.broadcast_to(
+                    np.asarray(scenario.saturation.resolve(robot), dtype=float),
+                    (len(self.joint_names),)).tolist()))
             except Exception as exc:  # noqa: BLE001 - this sample's set-up: "error" rows
                 rows.extend(self._row(s, kind, failed_outcome(exc)) for kind in self.controllers)
                 continue
@@ -302,10 +305,11 @@ class Campaign:
                 except Exception as exc:  # noqa: BLE001 - an unexpected error: this run's row
                     logger.warning("sample %d, %s failed: %s", s.id, kind, exc)
                     outcome = failed_outcome(exc)
-                rows.append(self._row(s, kind, outcome))
+                rows.append(self._row(s, kind, outcome, limits))
         return rows
 
-    def _row(self, s: Sample, kind: str, outcome: RunOutcome) -> dict:
+    def _row(self, s: Sample, kind: str, outcome: RunOutcome,
+             limits: dict[str, float] | None = None) -> dict:
         row = {"sample": s.id, "controller": kind, "seed": self.seed,
                "fault_kind": s.fault_kind, "fault_joint": s.fault_joint,
                "fault_onset": s.fault_onset, "fault_end": s.fault_end,
@@ -325,9 +329,14 @@ class Campaign:
         row.update({k: m[k] for k in METRIC_COLUMNS})
         row.update(self._fault_columns(s, outcome.result))
         joints = list(self.joint_names) if s.fault_joint == "all" else [s.fault_joint]
-        events = outcome.result.diagnoses if outcome.result is not None else []
+        result = outcome.result
+        events = result.diagnoses if result is not None else []
+        held = None
+        if result is not None and s.fault_kind != "none":     # what a lock holds
+            k = min(int(np.searchsorted(result.t, s.fault_onset)), len(result.t) - 1)
+            held = {name: float(result.tau[k, j]) for j, name in enumerate(self.joint_names)}
         row.update(diagnosis_score(events, s.fault_kind, joints, s.fault_onset, s.fault_end,
-                                   s.fault_value))
+                                   s.fault_value, held=held, limits=limits))
         row.update(status=outcome.status, diverged=outcome.diverged,
                    diverged_at=outcome.diverged_at, error=outcome.message)
         return row

@@ -19,7 +19,7 @@ import numpy as np
 
 from ftc_pin._outputs import atomic_write, save_figure
 from ftc_pin.exceptions import CampaignError  # noqa: F401  (re-exported: ftc_pin.campaign.CampaignError)
-from ftc_pin.sim.diagnosis import SCORE_COLUMNS
+from ftc_pin.sim.diagnosis_events import SCORE_COLUMNS
 
 METRIC_COLUMNS = ("ise", "iae", "ise_deg", "iae_deg", "max_abs_error", "funnel_violations",
                    "funnel_violation_samples", "saturation_time", "control_effort",
@@ -32,19 +32,21 @@ METRIC_COLUMNS = ("ise", "iae", "ise_deg", "iae_deg", "max_abs_error", "funnel_v
 FAULT_COLUMNS = ("funnel_resets", "recovery_time", "recovered", "lost_joints",
                  "left_position_range")
 RECOVERY_LIMIT = 2.0    # [s] a transient fault counts as recovered within this
-#: Diagnosis columns (:func:`ftc_pin.sim.diagnosis.diagnosis_score`): detected, detection delay
-#: [s], joints alarmed, isolation correct, kinds named, kind correct, |α̂ − α| (loss of
-#: effectiveness), false alarms.
+#: Diagnosis columns (:func:`ftc_pin.sim.diagnosis_events.diagnosis_score`): detected, detection delay
+#: [s], joints alarmed, isolation correct, share of the faulted joints alarmed, kinds named, kind
+#: correct, right only by the lock/float equivalence, |α̂ − α| (loss of effectiveness), false
+#: alarms.
 DIAGNOSIS_COLUMNS = SCORE_COLUMNS
 INT_COLUMNS = {"sample", "seed", "funnel_violations", "funnel_violation_samples", "funnel_resets",
                "diag_false_alarms"}
 STR_COLUMNS = {"controller", "fault_kind", "fault_joint", "status", "error", "lost_joints",
                "left_position_range", "diag_joints", "diag_kind"}
 BOOL_COLUMNS = {"diverged", "permanent", "recovered", "diag_detected", "diag_isolated",
-                "diag_kind_ok"}
+                "diag_kind_ok", "diag_kind_equivalent"}
 #: a diagnosis row of a run that could not start
 FAILED_DIAGNOSIS = {"diag_detected": False, "diag_delay": None, "diag_joints": "",
-                    "diag_isolated": False, "diag_kind": "", "diag_kind_ok": False,
+                    "diag_isolated": False, "diag_coverage": None, "diag_kind": "",
+                    "diag_kind_ok": False, "diag_kind_equivalent": False,
                     "diag_alpha_error": None, "diag_false_alarms": 0}
 
 
@@ -167,8 +169,11 @@ def diagnosis_summary(rows: list) -> dict:
 
     def share(key):
         return float(np.mean([bool(r[key]) for r in detected])) if detected else None
+    strict = [bool(r["diag_kind_ok"]) and not r.get("diag_kind_equivalent")
+              for r in detected]
     return {"faults": len(faulty), "detected": len(detected),
             "isolated": share("diag_isolated"), "kind_correct": share("diag_kind_ok"),
+            "kind_strict": float(np.mean(strict)) if detected else None,
             "delay_median": float(np.median(delays)) if delays else None,
             "alpha_error_median": float(np.median(alpha)) if alpha else None,
             "false_alarm_runs": sum(int(r["diag_false_alarms"]) > 0 for r in rows),
@@ -307,7 +312,8 @@ def summary_text(rows: list, controllers: Sequence[str]) -> str:
         delay = "-" if g["delay_median"] is None else f"{1000 * g['delay_median']:.0f} ms"
         alpha = "-" if g["alpha_error_median"] is None else f"{g['alpha_error_median']:.3f}"
         lines.append(f"{kind} diagnosis: {g['detected']}/{g['faults']} faults detected, isolated "
-                     f"{pct(g['isolated'])}, kind {pct(g['kind_correct'])}, median delay "
+                     f"{pct(g['isolated'])}, kind {pct(g['kind_correct'])} "
+                     f"({pct(g.get('kind_strict'))} without the lock/float equivalence), median delay "
                      f"{delay}, median |α̂ − α| {alpha}, runs with a false alarm "
                      f"{g['false_alarm_runs']}/{g['runs']}")
     return "\n".join(lines)

@@ -43,28 +43,48 @@ uncertainty alone can produce, along the trajectory). Joint i alarms when
 constants were set from fault-free runs of a calibration seed (docs/recovery.md §7), not from
 the runs they are measured on.
 
-**Classification and estimation.** From the detection on, joint i's deviation is fitted by a
-two-parameter recursive least squares with forgetting on
+**Classification and estimation.** From the first threshold crossing on, joint i's deviation
+of each step, deconvolved from the residual (δ_k: the observer's own equation solved for it), is
+fitted by a two-parameter recursive least squares with forgetting on
 
-.. math:: \rho_i \approx (\alpha_i - 1)\,\bar u_i + \tilde u_i
+.. math:: \delta_i \approx (\alpha_i - 1)\,\mathrm{sat}(u_i) + \tilde u_i
 
-(ū: sat(u) through the residual's filter): θ̂ = (α̂ − 1, ũ̂). After ``window`` seconds the kind
-is decided from (α̂, ũ̂) — the torque the joint delivers is α̂ ū + ũ̂:
+θ̂ = (α̂ − 1, ũ̂). **Scale-free**: the fit's noise is σ_i = ``fit_noise`` u_mi, its prior
+standard deviations 0.1 for α − 1 and 5 % u_mi for ũ, so a 28 N·m wrist is fitted as a 150 N·m
+shoulder is (the first version assumed 1 N·m of noise on every joint: on the paper arm's
+100 N·m joints that is 1 %, on the UR5's wrists 3.6 %, where a lock's deviation of 0.4 N·m never
+moved α̂). ``fit_noise`` = 0.2 % is set from fault-free runs of the calibration seed
+(:mod:`ftc_pin.experiments.diagnosis_calibration`): the deviation's standard deviation is
+1–3e-4 u_m on the paper arm, the UR5 and the Panda, with rare spikes (the friction's sign).
+The kind (:func:`decide_kind`) is decided once the fit's variance of α̂ has fallen to
+``confidence`` of its prior after ``window`` seconds, at ``window_max`` at the latest, or as
+soon as the deviation has gone (a short fault: judged by the fit and the command as they stood
+while it acted). The joint delivers d = α̂ sat(u) + ũ̂:
 
-- α̂ < ``dead``: the delivered torque d = ū + ρ does not follow the command; it is the
-  nearest of 0 (**float**), the torque the joint delivered before the alarm (**lock-in-place**:
-  the actuator holds it) and ±u_m (**hard-over**) — a lock at a torque near zero is a float
-  (the two deliver the same);
+- α̂ < ``dead``: d does not follow the command: **float** if d is within the tolerance of 0,
+  **hard-over** if within it of ±u_m (the tolerance: twice the threshold's constant part plus
+  three standard deviations of the fit's d), else the nearest of 0, ±u_m and the torque the
+  joint delivered before the alarm (**lock-in-place**: the actuator holds it). A lock holding
+  less than 2 % u_m delivers what a float delivers: no residual tells them apart, and the
+  campaign scores either name right (:func:`accepted_kinds`);
 - |α̂ − 1| < ``unit``: **bias** ũ̂;
 - otherwise a **loss of effectiveness** α̂.
 
-The estimates keep updating while the alarm stands. **Clearing**: the alarm ends when the
-innovation is below the threshold and the fit says the actuator is healthy again
-(|α̂ − 1| < ``unit``, |ũ̂| below the threshold) for ``clear_time`` seconds. When the fault *as
-classified* predicts a deviation at the present command, |â_c ū + ũ̂_c| > 2 θ_i, that the
-residual does not show, the fault has ended or changed: the fit restarts from "healthy" and the
-kind is decided anew while the alarm stands (a float that ended clears within ``clear_time`` of
-the restart; a bias added to a loss of effectiveness is re-fitted as both).
+At ``window_max`` with the fit still unsure of α (the command has not moved), the simpler
+explanation is named: a bias of the deviation at the present command. The estimates keep
+updating while the alarm stands, and **a bias or a loss of effectiveness is renamed** when the
+fit, confident and with the deviation showing, names another kind for ``reclassify``
+consecutive steps (a lock first read as a loss of effectiveness because the command had barely
+moved; a loss of effectiveness first read as a bias). A lock, float or hard-over is not renamed:
+they are named on a deviation of their own size, and the fit passes through every α on its way
+back to 1 when such a fault ends. **Clearing**: the alarm ends when the innovation is below the
+threshold and the fit says the actuator is healthy again (|α̂ − 1| < ``unit``, |ũ̂| below the
+threshold) for ``clear_time`` seconds. When the fault *as classified* predicts a deviation at
+the present command, |â_c ū + ũ̂_c| > 2 θ_i, that the residual does not show, the fault has
+ended or changed: that diagnosis ends (:func:`diagnosis_events` starts the next one), the fit
+restarts from "healthy" and the kind is decided anew while the alarm stands (a float that ended
+clears within ``clear_time`` of the restart; a bias added to a loss of effectiveness is
+re-fitted as both).
 
 **Accommodation** (switched by :class:`~ftc_pin.control.recovery.Recovery`; the skeleton applies
 it, docs/recovery.md §7): a joint classified loss of effectiveness or bias gets
@@ -92,12 +112,14 @@ KIND_NAMES = {PENDING: "pending", LOE: "loss_of_effectiveness", BIAS: "bias",
 
 # rows of the per-joint state (ROWS, nv)
 _R, _I, _P0, _BETA, _UPREV, _UBAR, _PHIBAR, _TA, _TB, _PAA, _PAB, _PBB, _KIND, _TDET, \
-    _CLEAR, _COUNT, _UPRE, _VBAR, _PHI, _RPREV, _TAC, _TBC, _JPX, _JPY, _JPZ, _SA, _SB = \
-    range(27)
-ROWS = 27
-#: the fault fit's prior variance of α − 1 is PRIOR_A / u_m² per (N·m)² of residual noise (the
-#: bias's is (5 % u_m)²): a first sample is read as a bias, α moves once the command does
-PRIOR_A = 100.0
+    _CLEAR, _COUNT, _SWITCH, _VBAR, _PHI, _RPREV, _TAC, _TBC, _JPX, _JPY, _JPZ, _SA, _SB, _SX, _UPRE = \
+    range(29)
+ROWS = 29
+#: the fault fit's prior standard deviation of α − 1 (dimensionless) and of ũ as a fraction of
+#: u_m; the deviation's noise is σ = ``fit_noise`` u_m. Every scale is the joint's own u_m, so
+#: a wrist of 28 N·m is fitted as a shoulder of 150 N·m is (scale-free)
+PRIOR_A = 0.1
+PRIOR_B = 0.05
 # entries of the scalar state (4,): m̂, its RLS P, started
 _M, _PM, _STARTED = range(3)
 
@@ -126,6 +148,10 @@ class DiagnosisSettings:
         unit: |α̂ − 1| below this: the effectiveness is intact (a bias, or healthy).
         clear_time: the healthy fit must hold this long to end an alarm [s].
         min_effectiveness: the accommodation divides by max(α̂, this).
+        fit_noise: the fault fit's assumed noise on the deviation, as a fraction of each
+            joint's u_m (the RLS's measurement variance is (fit_noise u_m)²).
+        reclassify: consecutive steps in which the fit, confident and with the deviation
+            showing, names another kind than the one decided, before the kind follows it.
     """
 
     enabled: bool = True
@@ -141,25 +167,28 @@ class DiagnosisSettings:
     confidence: float = 0.1
     forgetting: float = 0.5
     payload_memory: float = 5.0
-    dead: float = 0.1
+    dead: float = 0.05
     unit: float = 0.08
     clear_time: float = 0.15
     min_effectiveness: float = 0.15
+    fit_noise: float = 0.002
+    reclassify: int = 20
 
     def __post_init__(self):
         object.__setattr__(self, "enabled",
                            boolean("DiagnosisSettings.enabled", self.enabled))
         for name in ("observer_gain", "window", "window_max", "confidence", "forgetting",
                      "payload_memory", "clear_time",
-                     "min_effectiveness"):
+                     "min_effectiveness", "fit_noise"):
             object.__setattr__(self, name, number(f"DiagnosisSettings.{name}",
                                                   getattr(self, name), low=0.0, low_open=True))
         for name in ("settle", "floor", "velocity", "payload_share", "centripetal", "dead",
                      "unit"):
             object.__setattr__(self, name, number(f"DiagnosisSettings.{name}",
                                                   getattr(self, name), low=0.0))
-        object.__setattr__(self, "confirm", int(number("DiagnosisSettings.confirm",
-                                                       self.confirm, low=1)))
+        for name in ("confirm", "reclassify"):
+            object.__setattr__(self, name, int(number(f"DiagnosisSettings.{name}",
+                                                      getattr(self, name), low=1)))
 
     def params(self, dt: float, accommodate_effectiveness: bool, accommodate_lost: bool
                ) -> "DiagnosisParams":
@@ -171,7 +200,8 @@ class DiagnosisSettings:
             float(self.window), float(self.window_max), float(self.confidence),
             1.0 - dt / float(self.forgetting),
             1.0 - dt / float(self.payload_memory), float(self.dead), float(self.unit),
-            float(self.clear_time), float(self.min_effectiveness),
+            float(self.clear_time), float(self.min_effectiveness), float(self.fit_noise),
+            int(self.reclassify),
             bool(accommodate_effectiveness and self.enabled),
             bool(accommodate_lost and self.enabled))
 
@@ -203,6 +233,8 @@ class DiagnosisParams(NamedTuple):
     unit: float
     clear_time: float
     min_alpha: float
+    fit_noise: float
+    reclassify: int
     accommodate_effectiveness: bool
     accommodate_lost: bool
 
@@ -255,6 +287,59 @@ def known_part(v, M, C, G, jac, force_on, force, fv, fc, out):
         out[i] = s - G[i] - fv[i] * v[i] - fc[i] * sg
         if force_on:
             out[i] -= jac[0, i] * force[0] + jac[1, i] * force[1] + jac[2, i] * force[2]
+
+
+@njit(cache=True)
+def _fit_prior(st, i, limit, noise2):
+    """Joint i's fault fit back to "healthy" with its prior covariance (module constants)."""
+    st[_TA, i] = 0.0
+    st[_TB, i] = 0.0
+    st[_PAA, i] = PRIOR_A * PRIOR_A
+    st[_PAB, i] = 0.0
+    st[_PBB, i] = (PRIOR_B * limit) ** 2
+
+
+@njit(cache=True)
+def _delivered_tolerance(st, i, x, floor):
+    """How far the delivered torque α̂ x + ũ̂ may be from 0 or ±u_m and still be named so [N·m].
+
+    Twice the threshold's constant part (``floor`` u_m: what no residual resolves) plus three
+    standard deviations of the fit's delivered torque at command x, √([x 1] P [x 1]ᵀ) — a short
+    fault's fit is looser than a long one's.
+    """
+    var = x * x * st[_PAA, i] + 2.0 * x * st[_PAB, i] + st[_PBB, i]
+    return 2.0 * floor + 3.0 * np.sqrt(var if var > 0.0 else 0.0)
+
+
+@njit(cache=True)
+def decide_kind(alpha, b, x, pre, thr, limit, dead, unit, tol):
+    """The kind a fit (α̂, ũ̂) names at command ``x`` and threshold ``thr`` [N·m] (module docstring).
+
+    HEALTHY when nothing is left to explain; α̂ < ``dead``: the joint delivers d = α̂ x + ũ̂ ≈ ũ̂
+    whatever its command — FLOAT if d is within ``tol`` [N·m] of 0, HARD_OVER if within it of
+    ±u_m, else the nearest of 0 (FLOAT), ±u_m (HARD_OVER) and ``pre``, about the torque the
+    joint delivered before the alarm (LOCK: the actuator holds it); |α̂ − 1| < ``unit``: BIAS;
+    else LOE.
+    """
+    if abs(alpha - 1.0) < unit and abs(b) <= thr:
+        return HEALTHY
+    if alpha < dead:
+        delivered = alpha * x + b
+        to_zero = abs(delivered)
+        to_limit = abs(limit - abs(delivered))
+        if to_zero <= tol and to_zero <= to_limit:
+            return FLOAT
+        if to_limit <= tol:
+            return HARD_OVER
+        to_pre = abs(delivered - pre)
+        if to_zero < to_pre and to_zero <= to_limit:
+            return FLOAT
+        if to_limit < to_pre:
+            return HARD_OVER
+        return LOCK
+    if abs(alpha - 1.0) < unit:
+        return BIAS
+    return LOE
 
 
 @njit(cache=True)
@@ -358,6 +443,7 @@ def diagnosis_step(p, st, sc, gravity, jac, work, dead, k, t, dt, v, M, C, G, fo
         g2 = 0.0
         err = 0.0
         x = st[_UPREV, i]
+        noise2 = (p.fit_noise * limits[i]) ** 2
         lever = np.sqrt(jac[0, i] * jac[0, i] + jac[1, i] * jac[1, i] + jac[2, i] * jac[2, i])
         thr = (p.floor * limits[i] + p.velocity * abs(v[i])
                + sc[_M] * (p.payload_share * abs(st[_PHI, i]) + centripetal * lever))
@@ -365,12 +451,8 @@ def diagnosis_step(p, st, sc, gravity, jac, work, dead, k, t, dt, v, M, C, G, fo
         if kind == HEALTHY:
             if t >= p.settle and abs(rho) > thr:
                 if st[_COUNT, i] == 0.0:     # first crossing: the fit starts here
-                    st[_TA, i] = 0.0
-                    st[_TB, i] = 0.0
-                    st[_PAA, i] = PRIOR_A / (limits[i] * limits[i])
-                    st[_PAB, i] = 0.0
-                    st[_PBB, i] = (0.05 * limits[i]) ** 2
-                    st[_UPRE, i] = st[_UBAR, i]       # what it delivered before
+                    _fit_prior(st, i, limits[i], noise2)
+                    st[_UPRE, i] = st[_UBAR, i]      # about what it delivered before
                 st[_COUNT, i] += 1.0
             else:
                 st[_COUNT, i] = 0.0
@@ -385,14 +467,14 @@ def diagnosis_step(p, st, sc, gravity, jac, work, dead, k, t, dt, v, M, C, G, fo
             pbb = st[_PBB, i] / p.lam
             g1 = paa * x + pab
             g2 = pab * x + pbb
-            den = 1.0 + x * g1 + g2
-            if not (den > 1e-9 and den < 1e300):  # P lost its definiteness (covariance windup
-                paa = PRIOR_A / (limits[i] * limits[i])   # over a long, unexcited alarm):
-                pab = 0.0                                 # back to the prior
-                pbb = (0.05 * limits[i]) ** 2
+            den = noise2 + x * g1 + g2
+            if not (den > 1e-9 * noise2 and den < 1e300):  # P lost its definiteness (covariance
+                paa = PRIOR_A * PRIOR_A                            # windup over a long,
+                pab = 0.0                                          # unexcited alarm): back
+                pbb = (PRIOR_B * limits[i]) ** 2                   # to the prior
                 g1 = paa * x
                 g2 = pbb
-                den = 1.0 + x * g1 + g2
+                den = noise2 + x * g1 + g2
             g1 /= den
             g2 /= den
             err = delta - (st[_TA, i] * x + st[_TB, i])
@@ -406,42 +488,55 @@ def diagnosis_step(p, st, sc, gravity, jac, work, dead, k, t, dt, v, M, C, G, fo
             alpha = 1.0 + st[_TA, i]
             b = st[_TB, i]
             waited = t - st[_TDET, i]
-            scaled = st[_PAA, i] * limits[i] * limits[i] / PRIOR_A
+            scaled = st[_PAA, i] / (PRIOR_A * PRIOR_A)
             if kind == PENDING:                  # has the deviation gone (a short fault)?
                 if abs(delta) <= 0.5 * thr:
                     if st[_CLEAR, i] < 0.0:          # the fit as it stood while the fault acted
                         st[_CLEAR, i] = t
                         st[_SA, i] = st[_TA, i] - g1 * err
                         st[_SB, i] = st[_TB, i] - g2 * err
+                        st[_SX, i] = st[_UPREV, i]
                 else:
                     st[_CLEAR, i] = -1.0
             gone = kind == PENDING and st[_CLEAR, i] >= 0.0 and t - st[_CLEAR, i] >= 4.5 * dt
             if gone:                                 # a short fault: judge it by that fit
                 alpha = 1.0 + st[_SA, i]
                 b = st[_SB, i]
+                x = st[_SX, i]                       # and the command it met
             if kind == PENDING and ((waited >= p.window and scaled <= p.confidence)
                                     or waited >= p.window_max or gone):
                 st[_CLEAR, i] = -1.0
-                if abs(alpha - 1.0) < p.unit and abs(b) <= thr:
-                    kind = HEALTHY          # nothing left to explain: the fault has gone
+                st[_SWITCH, i] = 0.0
+                if not gone and scaled > p.confidence:
+                    # the longest window and the command has not moved enough to tell α from
+                    # ũ: the simpler explanation, a bias of the deviation at the present command
+                    # (renamed below once the command moves, if it is a loss of effectiveness)
+                    b = b + (alpha - 1.0) * x
+                    alpha = 1.0
+                kind = decide_kind(alpha, b, x, st[_UPRE, i], thr, limits[i], p.dead, p.unit,
+                                   _delivered_tolerance(st, i, x, p.floor * limits[i]))
+                if kind == HEALTHY:         # nothing left to explain: the fault has gone
                     st[_COUNT, i] = 0.0
-                elif alpha < p.dead:
-                    # the torque delivered is then b̂: the nearest of 0 (float), the torque
-                    # held before the alarm (lock) and ±u_m (hard-over)
-                    pre = st[_UPRE, i]
-                    kind = FLOAT
-                    best = abs(b)
-                    if abs(b - pre) < best:
-                        kind = LOCK
-                        best = abs(b - pre)
-                    if abs(limits[i] - abs(b)) < best:
-                        kind = HARD_OVER
-                elif abs(alpha - 1.0) < p.unit:
-                    kind = BIAS
-                else:
-                    kind = LOE
                 st[_TAC, i] = st[_TA, i]
                 st[_TBC, i] = b
+            elif kind == LOE or kind == BIAS:
+                # the kind follows the fit while the fault shows and the fit is confident: a
+                # lock first read as a loss of effectiveness (the command had barely moved) is
+                # renamed once the command has moved enough to tell. Only from these two: a
+                # lock, float or hard-over is named on a deviation of its own size, and the
+                # fit passes through every α on its way back to 1 when such a fault ends.
+                named = decide_kind(alpha, b, x, st[_UPRE, i], thr, limits[i], p.dead, p.unit,
+                                    _delivered_tolerance(st, i, x, p.floor * limits[i]))
+                if (abs(rho) > thr and scaled <= p.confidence and named != kind
+                        and named != HEALTHY):
+                    st[_SWITCH, i] += 1.0
+                    if st[_SWITCH, i] >= p.reclassify:
+                        kind = named
+                        st[_SWITCH, i] = 0.0
+                        st[_TAC, i] = st[_TA, i]
+                        st[_TBC, i] = b
+                else:
+                    st[_SWITCH, i] = 0.0
             # clearing: the fit healthy again and the innovation small, for clear_time
             if kind != PENDING and kind != HEALTHY:
                 # the fit is healthy again, or the fault as classified predicts a deviation at
@@ -451,13 +546,9 @@ def diagnosis_step(p, st, sc, gravity, jac, work, dead, k, t, dt, v, M, C, G, fo
                     # the fault as classified predicts a deviation the residual does not show:
                     # it has ended or changed — the fit starts again from "healthy" and the
                     # kind is decided anew (the alarm stands meanwhile)
-                    st[_TA, i] = 0.0
-                    st[_TB, i] = 0.0
+                    _fit_prior(st, i, limits[i], noise2)
                     st[_TAC, i] = 0.0
                     st[_TBC, i] = 0.0
-                    st[_PAA, i] = PRIOR_A / (limits[i] * limits[i])
-                    st[_PAB, i] = 0.0
-                    st[_PBB, i] = (0.05 * limits[i]) ** 2
                     st[_TDET, i] = t
                     kind = PENDING
                 healthy = abs(rho) <= thr and abs(alpha - 1.0) < p.unit and abs(b) <= thr
@@ -539,120 +630,6 @@ def decouple(dead, M, C, Ml, Cl):
                 Cl[i, j] = C[i, j]
 
 
-class DiagnosisEvent(NamedTuple):
-    """One diagnosis of a run.
-
-    Attributes:
-        t: detection time [s].
-        joint: the joint isolated.
-        kind: a fault kind name (:data:`KIND_NAMES`): the last kind decided during the alarm
-            ("pending": none was, the run or the deviation ended first).
-        classified_at: when the kind was decided [s] (None: pending).
-        effectiveness: α̂ at the end of the alarm (or of the run) — loss of effectiveness.
-        bias: ũ̂ at the end of the alarm [N·m].
-        cleared: when the alarm ended [s] (None: it stood to the end).
-    """
-
-    t: float
-    joint: str
-    kind: str
-    classified_at: float | None
-    effectiveness: float
-    bias: float
-    cleared: float | None
-
-    def as_dict(self) -> dict:
-        """JSON-friendly view."""
-        return dict(self._asdict())
-
-
-def diagnosis_events(t, names, kind, alpha, bias) -> list[DiagnosisEvent]:
-    """The events of a run from its records (kind codes (n, nv), α̂, ũ̂), in time order."""
-    events = []
-    n = len(t)
-    for j, name in enumerate(names):
-        codes = kind[:, j]
-        k = 0
-        while k < n:
-            if codes[k] == HEALTHY:
-                k += 1
-                continue
-            start = k
-            classified = None
-            while k < n and codes[k] != HEALTHY:
-                if classified is None and codes[k] != PENDING:
-                    classified = k
-                k += 1
-            last = k - 1
-            named = [c for c in codes[start:k] if c != PENDING]
-            label = KIND_NAMES[int(named[-1])] if named else KIND_NAMES[PENDING]
-            events.append(DiagnosisEvent(
-                float(t[start]), name, label,
-                None if classified is None else float(t[classified]),
-                float(alpha[last, j]), float(bias[last, j]),
-                float(t[k]) if k < n else None))
-    return sorted(events, key=lambda e: e.t)
-
-
-
-
-
-#: the campaign's diagnosis columns (:func:`diagnosis_score`)
-SCORE_COLUMNS = ("diag_detected", "diag_delay", "diag_joints", "diag_isolated", "diag_kind",
-                 "diag_kind_ok", "diag_alpha_error", "diag_false_alarms")
-#: an alarm raised this long after a transient fault ended is a false alarm [s]
-LATE = 0.5
-
-
-def diagnosis_score(events, fault_kind: str, fault_joints, onset: float, end: float,
-                    value: float) -> dict:
-    """How a run's diagnoses match the fault injected (the campaign's columns).
-
-    Args:
-        events: the run's diagnoses (dicts of :class:`DiagnosisEvent`).
-        fault_kind: the injected kind ("none": a fault-free run).
-        fault_joints: the joints it hits.
-        onset: the fault's onset [s].
-        end: its end [s] (inf for a fault that never ends).
-        value: α for a loss of effectiveness.
-
-    Returns:
-        diag_detected (an alarm on a faulted joint from the onset on), diag_delay [s] (the
-        first such alarm after the onset; None if undetected), diag_joints (the joints alarmed
-        within the fault), diag_isolated (exactly the faulted joints), diag_kind (the kinds
-        named, space-separated), diag_kind_ok (every faulted joint's first alarm names the
-        injected kind), diag_alpha_error (median over the faulted joints of |α̂ − α|, loss of
-        effectiveness only), diag_false_alarms (alarms before the onset, on a joint not hit,
-        or later than :data:`LATE` after a transient fault's end).
-    """
-    joints = set(fault_joints) if fault_kind != "none" else set()
-    within, false = [], 0
-    for e in events:
-        t = float(e["t"])
-        if (fault_kind == "none" or t < onset - 1e-9 or e["joint"] not in joints
-                or t > end + LATE):
-            false += 1
-        else:
-            within.append(e)
-    first: dict = {}
-    for e in within:
-        first.setdefault(e["joint"], e)
-    detected = bool(first)
-    delay = min(float(e["t"]) for e in first.values()) - onset if detected else None
-    kinds = " ".join(sorted({e["kind"] for e in first.values()}))
-    kind_ok = detected and all(e["kind"] == fault_kind for e in first.values())
-    alpha_error = None
-    if fault_kind == "loss_of_effectiveness" and detected:
-        alpha_error = float(np.median([abs(float(e["effectiveness"]) - value)
-                                       for e in first.values()]))
-    return {"diag_detected": detected, "diag_delay": delay,
-            "diag_joints": " ".join(sorted(first)),
-            "diag_isolated": detected and set(first) == joints,
-            "diag_kind": kinds, "diag_kind_ok": bool(kind_ok),
-            "diag_alpha_error": alpha_error, "diag_false_alarms": false}
-
-
-__all__ = ["DEFAULT_DIAGNOSIS", "DiagnosisEvent", "DiagnosisPack", "DiagnosisParams",
-           "DiagnosisSettings", "KIND_NAMES", "accommodate", "decouple", "diagnosis_events",
-           "diagnosis_pack", "diagnosis_score", "diagnosis_step", "known_part", "remember_sent",
-           "SCORE_COLUMNS"]
+__all__ = ["DEFAULT_DIAGNOSIS", "DiagnosisPack", "DiagnosisParams", "DiagnosisSettings",
+           "KIND_NAMES", "accommodate", "decide_kind", "decouple", "diagnosis_pack",
+           "diagnosis_step", "known_part", "remember_sent"]

@@ -160,7 +160,7 @@ class SimResult:
         """The fault diagnoses of the run, in time order.
 
         ``metadata["diagnosis"]``: detection time, joint, kind, α̂, ũ̂, when cleared
-        (:class:`~ftc_pin.sim.diagnosis.DiagnosisEvent`).
+        (:class:`~ftc_pin.sim.diagnosis_events.DiagnosisEvent`).
         """
         return list(self.metadata.get("diagnosis") or [])
 

@@ -56,9 +56,9 @@ from ftc_pin.sim.diagnosis import (
     DEFAULT_DIAGNOSIS,
     DiagnosisPack,
     DiagnosisSettings,
-    diagnosis_events,
     diagnosis_pack,
 )
+from ftc_pin.sim.diagnosis_events import diagnosis_events
 from ftc_pin.sim.integrators import ButcherTableau, stage_matrix, tableau
 from ftc_pin.sim.layout import BAD_TORQUE, OK, StateLayout
 from ftc_pin.sim.model_kernels import integrates_itself
