@@ -63,3 +63,23 @@ def test_bad_calls_are_one_line(sampled_run):
         stepper.step(0.0, np.array([np.nan, 0.0]), np.zeros(2))
     with pytest.raises(InvalidType):
         ControllerStepper("ftbceso", scenario)
+
+
+def test_the_step_api_diagnoses_and_accommodates_as_the_simulator(two_link_urdf_model):
+    """The paper's faults (a loss of effectiveness of both joints at 15 s, then a bias) with
+    accommodation on: stepping with the sampled run's states gives its commands bit for bit
+    and the same diagnoses, and the findings are readable after each call."""
+    from ftc_pin.control.recovery import Recovery
+
+    scenario = ftc_pin.paper_scenario(duration=16.0)
+    controller = ftc_pin.PAPER_GAINS.controller("ftbceso", two_link_urdf_model,
+                                                recovery=Recovery.accommodating())
+    run = ftc_pin.simulate(controller, scenario, observer="sampled")
+    assert run.diagnoses, "the paper's faults are diagnosed"
+    stepper = ControllerStepper(controller, scenario)
+    u = np.array([stepper.step(t, q, v) for t, q, v in zip(run.t, run.q, run.v)])
+    assert np.array_equal(u, run.u)
+    assert stepper.diagnoses == run.diagnoses
+    now = stepper.diagnosis
+    assert set(now) == {"joint1", "joint2"}
+    assert all(abs(d["effectiveness"] - 0.6) < 0.01 for d in now.values()), now

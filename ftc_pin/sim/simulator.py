@@ -257,12 +257,7 @@ def _prepare(controller, scenario: Scenario, plant, check_initial_funnel: bool,
     # the actuators (faults, saturation) and what else acts on the plant
     actuators = Actuators(scenario.saturation.resolve(plant), scenario.faults, names)
     actuators.prepare(times)
-    friction = scenario.friction
-    fv, fc = friction.coefficients(nv) if friction is not None else (np.zeros(nv), np.zeros(nv))
-    force = scenario.external_force
-    environment = Environment(
-        fv, fc, np.zeros(3) if force is None else np.asarray(force.force, dtype=float),
-        force_window(force), actuators.limits, float(scenario.max_velocity))
+    environment = scenario_environment(scenario, nv, actuators.limits)
     # the controller: its law's memory, the ESO's start, the funnel's state, the switches
     e0 = controller.tracking_error(q, ref_pack.q[0])
     law_state = np.ascontiguousarray(controller.initial_law_state(e0, v), dtype=float)
@@ -281,6 +276,23 @@ def _prepare(controller, scenario: Scenario, plant, check_initial_funnel: bool,
         law=LawPack(controller.law_params, law_state, np.zeros(nv)), switches=switches,
         observer=observer, environment=environment, faults=actuators.kernel_table(),
         diagnosis=diag, funnel=funnel, reference=ref_pack, tableau=rk, y0=layout.pack(q, x1h, v, x2h, x3h))
+
+
+def scenario_environment(scenario: Scenario, nv: int, limits) -> Environment:
+    """The skeleton's :class:`~ftc_pin.sim.steps.Environment` for a scenario.
+
+    The scenario's friction (51), its end-effector force (50) and window, the known limits u_m,
+    the velocity guard. One definition for the simulator (where they act on the plant and, as
+    known inputs, enter the diagnoser's residual) and the step API (the diagnoser's known
+    inputs only).
+    """
+    friction = scenario.friction
+    fv, fc = friction.coefficients(nv) if friction is not None else (np.zeros(nv), np.zeros(nv))
+    force = scenario.external_force
+    return Environment(
+        fv, fc, np.zeros(3) if force is None else np.asarray(force.force, dtype=float),
+        force_window(force), np.ascontiguousarray(limits, dtype=float),
+        float(scenario.max_velocity))
 
 
 def model_gravity(model) -> np.ndarray:

@@ -18,6 +18,15 @@ bit for bit (``tests/test_stepper.py``).
 The reference is the scenario's, tabulated on its grid t_k = k·dt exactly as the simulator
 tabulates it; ``step`` must be called at t = k·dt, k = 0, 1, 2, … up to the scenario's
 duration (checked: another time is refused in one line).
+
+The **fault diagnoser** (:mod:`ftc_pin.sim.diagnosis`) runs inside ``step`` as it does in the
+simulator — the same compiled function, on the measured q, v, the command it sent and the
+controller's model, with the scenario's friction law and end-effector force (and its window) as
+its known inputs (an identified friction model and a wrist force sensor; give a scenario without
+them if the loop has neither). It only observes unless the controller's
+:class:`~ftc_pin.control.recovery.Recovery` switches accommodation on. Read its findings from
+:attr:`ControllerStepper.diagnosis` (now) and :attr:`ControllerStepper.diagnoses` (the events so
+far); ``diagnosis=DiagnosisSettings(enabled=False)`` leaves it out.
 """
 
 from __future__ import annotations
@@ -30,13 +39,26 @@ import numpy as np
 
 from ftc_pin.control.port import Controller
 from ftc_pin.exceptions import InvalidParameter, InvalidType, SimulationDiverged
+from ftc_pin.sim.diagnosis import (
+    DEFAULT_DIAGNOSIS,
+    HEALTHY,
+    KIND_NAMES,
+    DiagnosisSettings,
+    diagnosis_pack,
+)
+from ftc_pin.sim.diagnosis_events import diagnosis_events
 from ftc_pin.sim.layout import BAD_TORQUE, StateLayout
 from ftc_pin.sim.model_kernels import native_kernel
 from ftc_pin.sim.scenario import Scenario
-from ftc_pin.sim.simulator import controller_packs, rk_tableau, tabulate_reference
+from ftc_pin.sim.simulator import (
+    controller_packs,
+    model_gravity,
+    rk_tableau,
+    scenario_environment,
+    tabulate_reference,
+)
 from ftc_pin.sim.steps import (
     Dims,
-    Environment,
     LawPack,
     compiled_engine,
     controller_step,
@@ -52,16 +74,19 @@ class ControllerStepper:
         controller: a registered controller built for its arm
             (e.g. ``GainSet.controller("ftbceso", arm)``).
         scenario: gives the control period dt, the reference, the Runge–Kutta scheme the ESO is
-            integrated with and the known effort limits u_m (its saturation; faults, friction
-            and the force are the plant's business and are not used).
+            integrated with and the known effort limits u_m (its saturation); its friction and
+            force are the diagnoser's known inputs only, its faults are the plant's business.
         engine: "compiled" (default when the kernel builds) or "python" (the same source).
+        diagnosis: the fault diagnoser's :class:`~ftc_pin.sim.diagnosis.DiagnosisSettings`
+            (``enabled=False``: none).
 
     Attributes:
         dt: the control period [s].
         controller: the controller.
     """
 
-    def __init__(self, controller: Controller, scenario: Scenario, *, engine: str = "auto"):
+    def __init__(self, controller: Controller, scenario: Scenario, *, engine: str = "auto",
+                 diagnosis: DiagnosisSettings = DEFAULT_DIAGNOSIS):
         if not isinstance(controller, Controller):
             raise InvalidType("ControllerStepper needs a controller built for an arm, e.g. "
                               f"PAPER_GAINS.controller('ftbceso', arm); got {type(controller).__name__}.")
@@ -69,6 +94,10 @@ class ControllerStepper:
             raise InvalidType(f"ControllerStepper needs a Scenario, got {type(scenario).__name__}.")
         if engine not in ("auto", "compiled", "python"):
             raise InvalidParameter(f"engine must be auto, compiled or python, got {engine!r}.")
+        if not isinstance(diagnosis, DiagnosisSettings):
+            raise InvalidType(f"diagnosis must be a DiagnosisSettings, got "
+                              f"{type(diagnosis).__name__}.")
+        self._diagnosis_settings = diagnosis
         model = controller.model
         self.controller = controller
         self.dt = float(scenario.dt)
@@ -77,9 +106,9 @@ class ControllerStepper:
         self._reference = tabulate_reference(scenario, model, scenario.times())
         _, self._rk = rk_tableau(scenario.integrator)
         self._switches, self._observer, _ = controller_packs(controller, True)
-        limits = np.asarray(scenario.saturation.resolve(model), dtype=float)
-        self._env = Environment(np.zeros(nv), np.zeros(nv), np.zeros(3), np.zeros(3), limits,
-                                math.inf)
+        limits = np.broadcast_to(np.asarray(scenario.saturation.resolve(model), dtype=float),
+                                 (nv,))
+        self._env = scenario_environment(scenario, nv, limits)
         self._dims = Dims(model.nq, nv, bool(model.is_euclidean), False)
         self._model, self._owner = model, None
         self._run = controller_step
@@ -105,6 +134,18 @@ class ControllerStepper:
         self._entry: Callable | None = None
         self.funnel_events = 0
         self.observer_resets = 0
+        recovery = self.controller.recovery
+        self._diag = diagnosis_pack(self._diagnosis_settings, nv, self.dt,
+                                    model_gravity(self.controller.model),
+                                    recovery.accommodate_effectiveness,
+                                    recovery.accommodate_lost_joint)
+        n = len(self._reference.times)
+        self._diag_out = np.zeros((4, nv))
+        self._diag_out[2] = 1.0
+        self._kinds = np.zeros((n, nv), dtype=np.int8)   # per step called: kind code, α̂, ũ̂
+        self._alpha = np.ones((n, nv))
+        self._bias = np.zeros((n, nv))
+        self._called = np.zeros(n, dtype=bool)
 
     def _index(self, t: float) -> int:
         k = int(round(float(t) / self.dt))
@@ -144,8 +185,8 @@ class ControllerStepper:
         y[layout.v] = v
         ref = self._reference
         args = (self._model, self._dims, self._law, self._switches, self._observer, self._env,
-                self._funnel, self._rk, float(ref.times[k]), self.dt, ref.q[k], ref.v[k],
-                ref.a[k], y, self._y_next, self._u, self._saturated)
+                self._funnel, self._rk, self._diag, k, float(ref.times[k]), self.dt, ref.q[k],
+                ref.v[k], ref.a[k], y, self._y_next, self._u, self._saturated, self._diag_out)
         if self._entry is None:
             status, events, reset = self._run(*args)
             overloads = getattr(self._run, "overloads", None)
@@ -155,6 +196,9 @@ class ControllerStepper:
             status, events, reset = self._entry(*args)
         self.funnel_events |= int(events)
         self.observer_resets += int(bool(reset))
+        out = self._diag_out
+        self._kinds[k], self._alpha[k], self._bias[k] = out[1], out[2], out[3]
+        self._called[k] = True
         if status == BAD_TORQUE:
             bad = int(np.flatnonzero(~np.isfinite(self._u))[0])
             raise SimulationDiverged(float(t), model.joint_names[bad], "commanded torque u",
@@ -167,6 +211,30 @@ class ControllerStepper:
         """The ESO's (x̂1, x̂2, x̂3) after the last step (copies)."""
         _, x1, _, x2, x3 = self._layout.split(self._y)
         return x1.copy(), x2.copy(), x3.copy()
+
+    @property
+    def diagnosis(self) -> dict[str, dict]:
+        """The diagnoser's view after the last step: the joints with an alarm.
+
+        Per joint its kind name (:data:`~ftc_pin.sim.diagnosis.KIND_NAMES`), α̂ and ũ̂ [N·m];
+        {} when no alarm stands.
+        """
+        names = self.controller.model.joint_names
+        out = self._diag_out
+        return {names[j]: {"kind": KIND_NAMES[int(out[1, j])], "effectiveness": float(out[2, j]),
+                           "bias": float(out[3, j])}
+                for j in range(len(names)) if int(out[1, j]) != HEALTHY}
+
+    @property
+    def diagnoses(self) -> list[dict]:
+        """The diagnoses so far, in time order.
+
+        Dicts of :class:`~ftc_pin.sim.diagnosis_events.DiagnosisEvent`.
+        """
+        called = self._called
+        return [e.as_dict() for e in diagnosis_events(
+            self._reference.times[called], self.controller.model.joint_names,
+            self._kinds[called], self._alpha[called], self._bias[called])]
 
     @property
     def saturated(self) -> np.ndarray:

@@ -373,8 +373,8 @@ def run_steps(k_begin, k_end, n, plant, ctrl, dims, law, switches, obs, env, fau
     return OK, k_end - 1
 
 
-def controller_step(ctrl, dims, law, switches, obs, env, funnel, rk, t, dt, q_ref, v_ref, a_ref,
-                    y, y_next, u, saturated):
+def controller_step(ctrl, dims, law, switches, obs, env, funnel, rk, diag, k, t, dt, q_ref,
+                    v_ref, a_ref, y, y_next, u, saturated, diag_out):
     """One call of the step API (:class:`~ftc_pin.sim.stepper.ControllerStepper`).
 
     ``y`` holds the measured (q, v), written by the caller, and the ESO's state. Computes the
@@ -382,7 +382,11 @@ def controller_step(ctrl, dims, law, switches, obs, env, funnel, rk, t, dt, q_re
     :func:`~ftc_pin.control.port.command`) into ``u`` (and ``saturated``), then advances the
     ESO over [t, t + dt] with the measured configuration held (the sampled ESO of
     :class:`Switches`), by the same Runge–Kutta arithmetic; the plant's entries of y are left as
-    measured. With ``reset_diverged_observer`` a non-finite ESO is re-initialised.
+    measured. With ``reset_diverged_observer`` a non-finite ESO is re-initialised. The fault
+    diagnoser (``diag``, a :class:`~ftc_pin.sim.diagnosis.DiagnosisPack`) runs as in
+    :func:`run_steps`, before the command, and writes ``diag_out`` (4, nv): the innovation ρ,
+    the kind code, α̂ and ũ̂; its accommodation, if switched on, acts on ``u`` and on what
+    drives the ESO.
 
     Returns:
         (status, funnel events, ESO reset): status OK or BAD_TORQUE (u not finite; u holds it).
@@ -401,24 +405,32 @@ def controller_step(ctrl, dims, law, switches, obs, env, funnel, rk, t, dt, q_re
     incr = np.empty(ny)
     yi = np.empty(ny)
     still = np.zeros(nv)         # the plant's entries do not move within the observer's step
-    dead = np.zeros(nv, dtype=np.bool_)    # the step API has no diagnoser (no accommodation)
     Ml, Cl = np.empty((nv, nv)), np.empty((nv, nv))
+    u_obs = np.empty(nv)
     events, reset = _control(ctrl, dims, law, switches, funnel, t, dt, q_ref, v_ref, a_ref, y,
-                             M, C, G, e1, mu, law_out, inside, dead, Ml, Cl)
+                             M, C, G, e1, mu, law_out, inside, diag.dead, Ml, Cl)
     u_law = law_out[LAW_U]
     if not np.isfinite(u_law.sum()):
         u[:] = u_law
         return BAD_TORQUE, events, reset
-    command(u_law, env.limits, switches.saturate_command, u, saturated)
-    _remember_command(law, u, env.limits)
     q = y[0:nq]
+    if diag.params.enabled:       # as in run_steps: q_k, v_k, sat(u_{k-1}), the model
+        model_jacobian(ctrl, q, diag.jac)
+        diagnosis_step(diag.params, diag.state, diag.scalars, diag.gravity, diag.jac,
+                       diag.work, diag.dead, k, t, dt, y[iv:ix2], M, C, G,
+                       in_window(env.force_window, t), env.force, env.fv, env.fc,
+                       env.limits, diag_out[0], diag_out[1], diag_out[2], diag_out[3])
+    command(u_law, env.limits, switches.saturate_command, u, saturated)
+    accommodate(diag.params, diag.state, u, env.limits, u_obs)
+    remember_sent(diag.state, u, env.limits)
+    _remember_command(law, u_obs, env.limits)
     for i in range(S):
         if i > 0 and combine_stages(rk.A[i], ks, i, incr):
             _add(ctrl, dims, y, incr, dt, yi)
             stage = yi
         else:
             stage = y
-        _observer_derivative(ctrl, dims, obs, stage, q, still, still, u, work, ks[i])
+        _observer_derivative(ctrl, dims, obs, stage, q, still, still, u_obs, work, ks[i])
     combine_stages(rk.b, ks, S, incr)
     _add(ctrl, dims, y, incr, dt, y_next)
     finite = True
