@@ -289,3 +289,26 @@ def test_a_lock_read_first_as_a_loss_of_effectiveness_is_renamed():
     (row,) = campaign.run_samples([20])
     assert row["fault_kind"] == "lock_in_place" and row["fault_joint"] == "shoulder_lift_joint"
     assert row["diag_isolated"] and row["diag_kind"] == "lock_in_place", row
+
+
+def test_events_from_records_split_at_a_restart():
+    """Codes pending → LOE → pending (restart) → bias → healthy, and a lone pending alarm: three
+    events on joint a (the restart ends the first), one withdrawn on joint b."""
+    from ftc_pin.sim.diagnosis import BIAS, LOE, PENDING
+    from ftc_pin.sim.diagnosis_events import diagnosis_events
+
+    t = np.arange(12) * 0.1
+    kind = np.zeros((12, 2), dtype=np.int8)
+    kind[1:3, 0], kind[3:5, 0], kind[5, 0], kind[6:8, 0] = PENDING, LOE, PENDING, BIAS
+    kind[9:11, 1] = PENDING
+    alpha, bias = np.ones((12, 2)), np.zeros((12, 2))
+    alpha[4, 0], bias[7, 0] = 0.4, -3.0
+    events = [e.as_dict() for e in diagnosis_events(t, ["a", "b"], kind, alpha, bias)]
+    assert [(e["joint"], e["kind"]) for e in events] == [
+        ("a", "loss_of_effectiveness"), ("a", "bias"), ("b", "pending")]
+    first, second, withdrawn = events
+    assert first["t"] == pytest.approx(0.1) and first["classified_at"] == pytest.approx(0.3)
+    assert first["cleared"] == pytest.approx(0.5) and first["effectiveness"] == 0.4
+    assert second["t"] == pytest.approx(0.5) and second["cleared"] == pytest.approx(0.8)
+    assert second["bias"] == -3.0
+    assert withdrawn["classified_at"] is None and withdrawn["cleared"] == pytest.approx(1.1)

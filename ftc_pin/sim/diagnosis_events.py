@@ -47,38 +47,37 @@ def diagnosis_events(t, names, kind, alpha, bias) -> list[DiagnosisEvent]:
     """The events of a run from its records (kind codes (n, nv), α̂, ũ̂), in time order.
 
     An alarm is a run of codes other than HEALTHY; a return from a decided kind to PENDING — the
-    restart of :func:`diagnosis_step`: the fault as classified no longer shows, it ended or
-    changed — ends that diagnosis (``cleared`` then) and begins the next one.
+    restart of :func:`~ftc_pin.sim.diagnosis.diagnosis_step`: the fault as classified no longer
+    shows, it ended or changed — ends that diagnosis (``cleared`` then) and begins the next one.
+    Vectorised over the steps (a 30 s run has 30 001 rows per joint).
     """
     events = []
-    n = len(t)
+    codes_all = np.asarray(kind)
+    n = codes_all.shape[0]
     for j, name in enumerate(names):
-        codes = kind[:, j]
-        k = 0
-        while k < n:
-            if codes[k] == HEALTHY:
-                k += 1
-                continue
-            start = k
-            classified = None
-            while k < n and codes[k] != HEALTHY:
-                if classified is None and codes[k] != PENDING:
-                    classified = k
-                elif classified is not None and codes[k] == PENDING:
-                    break                              # a restart: the next diagnosis
-                k += 1
-            last = k - 1
-            named = [c for c in codes[start:k] if c != PENDING]
-            label = KIND_NAMES[int(named[-1])] if named else KIND_NAMES[PENDING]
+        codes = codes_all[:, j]
+        active = codes != HEALTHY
+        if not active.any():
+            continue
+        prev = np.concatenate(([HEALTHY], codes[:-1]))
+        starts = np.flatnonzero(active & ((prev == HEALTHY)
+                                          | ((codes == PENDING) & (prev != PENDING))))
+        stops = np.flatnonzero(~active & (prev != HEALTHY))    # the first healthy step after
+        for i, start in enumerate(starts):
+            end = int(starts[i + 1]) if i + 1 < len(starts) else n
+            later = stops[stops > start]
+            if len(later) and later[0] < end:
+                end = int(later[0])
+            decided = np.flatnonzero(codes[start:end] != PENDING)
+            classified = None if len(decided) == 0 else int(start + decided[0])
+            label = KIND_NAMES[PENDING] if classified is None else KIND_NAMES[int(codes[end - 1])]
+            last = end - 1
             events.append(DiagnosisEvent(
                 float(t[start]), name, label,
                 None if classified is None else float(t[classified]),
                 float(alpha[last, j]), float(bias[last, j]),
-                float(t[k]) if k < n else None))
+                float(t[end]) if end < n else None))
     return sorted(events, key=lambda e: e.t)
-
-
-
 
 
 #: the campaign's diagnosis columns (:func:`diagnosis_score`)
