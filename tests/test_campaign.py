@@ -288,3 +288,13 @@ def test_a_payload_plant_needs_no_urdf_editor_and_writes_no_file(tmp_path):
     assert first == second
     assert first["mass"] == pytest.approx(RobotSource("paper").load().total_mass + 1.25)
     assert [p.name for p in cache.rglob("*") if p.suffix == ".urdf"] == []
+
+
+def test_a_fault_free_campaign_writes_its_figures(tmp_path):
+    """--fault-kinds none (the false-alarm campaigns of issue 26): every figure is written —
+    the envelope says there is nothing to draw — and the summary counts the false alarms."""
+    camp = _campaign(runs=2, spec=CampaignSpec(fault_kinds=("none",)), controllers=("bc",))
+    result = run_campaign(camp, tmp_path)
+    assert result.complete
+    assert (tmp_path / "envelope.png").stat().st_size > 0
+    assert all(r["fault_kind"] == "none" and r["diag_false_alarms"] == 0 for r in result.rows)

@@ -186,12 +186,19 @@ def write_envelope(rows: list, campaign, out_dir, *, bins: int = 5) -> Path:
             ax_d.text(0.5, 0.5, "lasting fault (no end): no duration", ha="center", va="center",
                       transform=ax_d.transAxes, fontsize=8, color="0.4")
         ax_m.set_xlabel("fault magnitude m")
+    if not kinds:           # a fault-free campaign (--fault-kinds none): nothing to envelope
+        for ax in axes[0]:
+            ax.set_axis_off()
+        axes[0, 0].text(0.5, 0.5, "no fault sampled (fault kinds: none):\nno envelope to draw; "
+                        "see the false alarms in summary.json", ha="center", va="center",
+                        transform=axes[0, 0].transAxes, fontsize=9, color="0.3")
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.suptitle(f"Fault-tolerance envelope — {campaign.robot.label()}, {campaign.runs} samples\n"
                  "success: no divergence, and back inside the nominal funnel within 2 s after a "
                  "transient fault ends", fontsize=9, y=0.995)
-    fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.955),
-               ncol=len(labels), frameon=False)
+    if labels:
+        fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.955),
+                   ncol=len(labels), frameon=False)
     fig.tight_layout(rect=(0, 0, 1, 0.93))
     path = Path(out_dir) / "envelope.png"
     save_figure(fig, path, dpi=110)
