@@ -24,6 +24,7 @@ ARGS = {
     "plant_gap.py": ["--duration", "0.5"],
     "plant_mismatch.py": ["--arms", "paper", "--controllers", "bc", "--duration", "0.5"],
     "diagnosis_calibration.py": ["--arms", "paper", "--runs", "1", "--duration", "2"],
+    "fault_tolerance_targets.py": [],      # given a campaign folder it makes itself (below)
 }
 
 
@@ -41,6 +42,12 @@ def test_example_runs(name, tmp_path):
         pytest.fail(f"{name} is listed but missing")
     out = tmp_path / "out"
     extra = [] if name == "tune_paper_gains.py" else ["--out", str(out)]
+    if name == "fault_tolerance_targets.py":       # reads a campaign: make a small one
+        assert subprocess.run([sys.executable, "-m", "ftc_pin", "campaign", "--paper", "--runs",
+                               "2", "--duration", "1", "--controllers", "bc", "ftbceso",
+                               "--no-plots", "--quiet", "--out", str(out)],
+                              capture_output=True, timeout=600).returncode == 0
+        extra = [str(out)]
     env = dict(os.environ, MPLBACKEND="Agg")
     proc = subprocess.run([sys.executable, str(EXAMPLES / name), *ARGS[name], *extra, "--no-show"],
                           capture_output=True, text=True, env=env, timeout=900, cwd=tmp_path)
