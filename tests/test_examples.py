@@ -24,7 +24,8 @@ ARGS = {
     "plant_gap.py": ["--duration", "0.5"],
     "plant_mismatch.py": ["--arms", "paper", "--controllers", "bc", "--duration", "0.5"],
     "diagnosis_calibration.py": ["--arms", "paper", "--runs", "1", "--duration", "2"],
-    "fault_tolerance_targets.py": [],      # given a campaign folder it makes itself (below)
+    "fault_tolerance_targets.py": [],
+    "unsampled_faults.py": [],      # given a campaign folder it makes itself (below)
 }
 
 
