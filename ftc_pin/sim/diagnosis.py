@@ -74,8 +74,9 @@ At ``window_max`` with the fit still unsure of α (the command has not moved), t
 explanation is named: a bias of the deviation at the present command. The estimates keep
 updating while the alarm stands, and **a bias or a loss of effectiveness is renamed** when the
 fit, confident and with the deviation showing, names another kind for ``reclassify``
-consecutive steps (a lock first read as a loss of effectiveness because the command had barely
-moved; a loss of effectiveness first read as a bias). A lock, float or hard-over is not renamed:
+consecutive steps, within ``window_max`` of the detection (a lock first read as a loss of
+effectiveness because the command had barely moved; a loss of effectiveness first read as a
+bias; later, a command held at saturation would let the fit drift along α̂ x + ũ̂ = d). A lock, float or hard-over is not renamed:
 they are named on a deviation of their own size, and the fit passes through every α on its way
 back to 1 when such a fault ends. **Clearing**: the alarm ends when the innovation is below the
 threshold and the fit says the actuator is healthy again (|α̂ − 1| < ``unit``, |ũ̂| below the
@@ -151,7 +152,8 @@ class DiagnosisSettings:
         fit_noise: the fault fit's assumed noise on the deviation, as a fraction of each
             joint's u_m (the RLS's measurement variance is (fit_noise u_m)²).
         reclassify: consecutive steps in which the fit, confident and with the deviation
-            showing, names another kind than the one decided, before the kind follows it.
+            showing, names another kind than the one decided, before the kind follows it
+            (within ``window_max`` of the detection).
     """
 
     enabled: bool = True
@@ -520,15 +522,17 @@ def diagnosis_step(p, st, sc, gravity, jac, work, dead, k, t, dt, v, M, C, G, fo
                 st[_TAC, i] = st[_TA, i]
                 st[_TBC, i] = b
             elif kind == LOE or kind == BIAS:
-                # the kind follows the fit while the fault shows and the fit is confident: a
-                # lock first read as a loss of effectiveness (the command had barely moved) is
-                # renamed once the command has moved enough to tell. Only from these two: a
-                # lock, float or hard-over is named on a deviation of its own size, and the
-                # fit passes through every α on its way back to 1 when such a fault ends.
+                # the kind follows the fit while the fault shows and the fit is confident,
+                # within window_max of the detection: a lock first read as a loss of
+                # effectiveness (the command had barely moved) is renamed once the command has
+                # moved enough to tell. Only from these two: a lock, float or hard-over is
+                # named on a deviation of its own size, and the fit passes through every α on
+                # its way back to 1 when such a fault ends. Only early: a command held
+                # constant later (saturated) leaves the fit free to drift along α x + ũ = d.
                 named = decide_kind(alpha, b, x, st[_UPRE, i], thr, limits[i], p.dead, p.unit,
                                     _delivered_tolerance(st, i, x, p.floor * limits[i]))
                 if (abs(rho) > thr and scaled <= p.confidence and named != kind
-                        and named != HEALTHY):
+                        and named != HEALTHY and waited <= p.window_max):
                     st[_SWITCH, i] += 1.0
                     if st[_SWITCH, i] >= p.reclassify:
                         kind = named
