@@ -73,19 +73,19 @@ while it acted). The joint delivers d = α̂ sat(u) + ũ̂:
 At ``window_max`` with the fit still unsure of α (the command has not moved), the simpler
 explanation is named: a bias of the deviation at the present command. The estimates keep
 updating while the alarm stands, and **a bias or a loss of effectiveness is renamed** when the
-fit, confident and with the deviation showing, names another kind for ``reclassify``
-consecutive steps, within ``window_max`` of the detection (a lock first read as a loss of
-effectiveness because the command had barely moved; a loss of effectiveness first read as a
-bias; later, a command held at saturation would let the fit drift along α̂ x + ũ̂ = d). A lock, float or hard-over is not renamed:
-they are named on a deviation of their own size, and the fit passes through every α on its way
-back to 1 when such a fault ends. **Clearing**: the alarm ends when the innovation is below the
-threshold and the fit says the actuator is healthy again (|α̂ − 1| < ``unit``, |ũ̂| below the
-threshold) for ``clear_time`` seconds. When the fault *as classified* predicts a deviation at
-the present command, |â_c ū + ũ̂_c| > 2 θ_i, that the residual does not show, the fault has
-ended or changed: that diagnosis ends (:func:`diagnosis_events` starts the next one), the fit
-restarts from "healthy" and the kind is decided anew while the alarm stands (a float that ended
-clears within ``clear_time`` of the restart; a bias added to a loss of effectiveness is
-re-fitted as both).
+fit, confident and with the deviation showing, names another kind for ``reclassify`` consecutive
+steps, within ``window_max`` of the decision (a lock first read as a loss of effectiveness
+because the command had barely moved; a loss of effectiveness first read as a bias; later, a
+command held at saturation would let the fit drift along α̂ x + ũ̂ = d). A lock, float or
+hard-over is not renamed: they are named on a deviation of their own size, and the fit passes
+through every α on its way back to 1 when such a fault ends. **Clearing**: the alarm ends when
+the innovation is below the threshold and the fit says the actuator is healthy again (|α̂ − 1| <
+``unit``, |ũ̂| below the threshold) for ``clear_time`` seconds. When the fault *as classified*
+predicts a deviation at the present command, |â_c ū + ũ̂_c| > 2 θ_i, that the residual does not
+show, the fault has ended or changed: that diagnosis ends (:func:`diagnosis_events` starts the
+next one), the fit restarts from "healthy" and the kind is decided anew while the alarm stands
+(a float that ended clears within ``clear_time`` of the restart; a bias added to a loss of
+effectiveness is re-fitted as both).
 
 **Accommodation** (switched by :class:`~ftc_pin.control.recovery.Recovery`; the skeleton applies
 it, docs/recovery.md §7): a joint classified loss of effectiveness or bias gets
@@ -113,9 +113,9 @@ KIND_NAMES = {PENDING: "pending", LOE: "loss_of_effectiveness", BIAS: "bias",
 
 # rows of the per-joint state (ROWS, nv)
 _R, _I, _P0, _BETA, _UPREV, _UBAR, _PHIBAR, _TA, _TB, _PAA, _PAB, _PBB, _KIND, _TDET, \
-    _CLEAR, _COUNT, _SWITCH, _VBAR, _PHI, _RPREV, _TAC, _TBC, _JPX, _JPY, _JPZ, _SA, _SB, _SX, _UPRE = \
-    range(29)
-ROWS = 29
+    _CLEAR, _COUNT, _SWITCH, _VBAR, _PHI, _RPREV, _TAC, _TBC, _JPX, _JPY, _JPZ, _SA, _SB, _SX, \
+    _UPRE, _TDEC = range(30)
+ROWS = 30
 #: the fault fit's prior standard deviation of α − 1 (dimensionless) and of ũ as a fraction of
 #: u_m; the deviation's noise is σ = ``fit_noise`` u_m. Every scale is the joint's own u_m, so
 #: a wrist of 28 N·m is fitted as a shoulder of 150 N·m is (scale-free)
@@ -153,7 +153,7 @@ class DiagnosisSettings:
             joint's u_m (the RLS's measurement variance is (fit_noise u_m)²).
         reclassify: consecutive steps in which the fit, confident and with the deviation
             showing, names another kind than the one decided, before the kind follows it
-            (within ``window_max`` of the detection).
+            (within ``window_max`` of the decision).
     """
 
     enabled: bool = True
@@ -517,13 +517,14 @@ def diagnosis_step(p, st, sc, gravity, jac, work, dead, k, t, dt, v, M, C, G, fo
                     alpha = 1.0
                 kind = decide_kind(alpha, b, x, st[_UPRE, i], thr, limits[i], p.dead, p.unit,
                                    _delivered_tolerance(st, i, x, p.floor * limits[i]))
+                st[_TDEC, i] = t
                 if kind == HEALTHY:         # nothing left to explain: the fault has gone
                     st[_COUNT, i] = 0.0
                 st[_TAC, i] = st[_TA, i]
                 st[_TBC, i] = b
             elif kind == LOE or kind == BIAS:
                 # the kind follows the fit while the fault shows and the fit is confident,
-                # within window_max of the detection: a lock first read as a loss of
+                # within window_max of the decision: a lock first read as a loss of
                 # effectiveness (the command had barely moved) is renamed once the command has
                 # moved enough to tell. Only from these two: a lock, float or hard-over is
                 # named on a deviation of its own size, and the fit passes through every α on
@@ -532,7 +533,7 @@ def diagnosis_step(p, st, sc, gravity, jac, work, dead, k, t, dt, v, M, C, G, fo
                 named = decide_kind(alpha, b, x, st[_UPRE, i], thr, limits[i], p.dead, p.unit,
                                     _delivered_tolerance(st, i, x, p.floor * limits[i]))
                 if (abs(rho) > thr and scaled <= p.confidence and named != kind
-                        and named != HEALTHY and waited <= p.window_max):
+                        and named != HEALTHY and t - st[_TDEC, i] <= p.window_max):
                     st[_SWITCH, i] += 1.0
                     if st[_SWITCH, i] >= p.reclassify:
                         kind = named
