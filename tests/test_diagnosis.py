@@ -256,6 +256,9 @@ def test_isolation_coverage_and_withdrawn_alarms_scored():
                                 0.0)
     assert undecided["diag_detected"] and not undecided["diag_kind_ok"]
     assert undecided["diag_kind"] == "pending"
+    loe = diagnosis_score([_event(9.01, "j1", "pending", 0.4)], "loss_of_effectiveness", ["j1"],
+                          9.0, np.inf, 0.3)
+    assert loe["diag_detected"] and loe["diag_alpha_error"] is None   # no estimate was named
     late = diagnosis_score([_event(10.6, "j1", "float")], "float", ["j1"], 9.0, 10.0, 0.0)
     assert not late["diag_detected"] and late["diag_false_alarms"] == 1
 

@@ -11,6 +11,7 @@ killed writer).
 from __future__ import annotations
 
 import csv
+import math
 import os
 from pathlib import Path
 from typing import Any, Sequence
@@ -165,7 +166,9 @@ def diagnosis_summary(rows: list) -> dict:
         cell = confusion.setdefault(r["fault_kind"], {})
         cell[named] = cell.get(named, 0) + 1
     delays = [r["diag_delay"] for r in detected if r["diag_delay"] is not None]
-    alpha = [r["diag_alpha_error"] for r in detected if r["diag_alpha_error"] is not None]
+    alpha = [r["diag_alpha_error"] for r in detected if r["diag_alpha_error"] is not None
+             and math.isfinite(r["diag_alpha_error"])]    # (tables before 2026-12-17: NaN
+    #                                                       when no alarm had named a kind)
 
     def share(key):
         return float(np.mean([bool(r[key]) for r in detected])) if detected else None

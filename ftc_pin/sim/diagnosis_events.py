@@ -167,7 +167,7 @@ def diagnosis_score(events, fault_kind: str, fault_joints, onset: float, end: fl
                                 for j, e in hit.items())
     strict = bool(hit) and all(e["kind"] == fault_kind for e in hit.values())
     alpha_error = None
-    if fault_kind == "loss_of_effectiveness" and detected:
+    if fault_kind == "loss_of_effectiveness" and hit:     # only alarms that named a kind
         alpha_error = float(np.median([abs(float(e["effectiveness"]) - value)
                                        for e in hit.values()]))
     return {"diag_detected": detected, "diag_delay": delay,
