@@ -168,6 +168,8 @@ def test_class_silent_rerun_leaves_no_stale_npz(tmp_path, capsys):
     (["campaign", "--paper", "--runs", "1", "--workers", "0"], "--workers"),
     (["campaign", "--paper", "--runs", "1", "--workers", "-2"], "--workers"),
     (["campaign", "--paper", "--runs", "1", "--workers", "100000"], "--workers"),
+    (["campaign", "--paper", "--runs", "1", "--accommodate", "--no-diagnosis"],
+     "--no-diagnosis"),
     (["simulate", "--urdf", URDF, "--duration", "1e6", "--dt", "1e-6"], "TB"),
 ])
 def test_class_numbers_range_checked(argv, needle, tmp_path, capsys):

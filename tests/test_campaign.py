@@ -298,3 +298,17 @@ def test_a_fault_free_campaign_writes_its_figures(tmp_path):
     assert result.complete
     assert (tmp_path / "envelope.png").stat().st_size > 0
     assert all(r["fault_kind"] == "none" and r["diag_false_alarms"] == 0 for r in result.rows)
+
+
+def test_a_campaign_without_the_diagnoser(tmp_path):
+    """diagnose=False (--no-diagnosis): the same runs bit for bit (the diagnoser only observes),
+    empty diag_* columns, and a campaign of its own (another fingerprint)."""
+    with_it = _campaign(runs=2, controllers=("ftbceso",))
+    without = _campaign(runs=2, controllers=("ftbceso",), diagnose=False)
+    assert with_it.fingerprint() != without.fingerprint()
+    a, b = with_it.run_samples([0, 1]), without.run_samples([0, 1])
+    for ra, rb in zip(a, b):
+        assert ra["ise"] == rb["ise"] and ra["max_abs_error"] == rb["max_abs_error"]
+        assert rb["diag_detected"] is False and rb["diag_kind"] == ""
+    with pytest.raises(Exception, match="not both"):
+        _campaign(runs=2, accommodate=True, diagnose=False)

@@ -67,6 +67,7 @@ from ftc_pin.control.recovery import Recovery
 from ftc_pin.control.registry import controller_names, import_laws, law_modules
 from ftc_pin.exceptions import InvalidParameter, ResourceLimit
 from ftc_pin.plant.disturbances import ExternalForce
+from ftc_pin.sim.diagnosis import DiagnosisSettings
 from ftc_pin.sim.diagnosis_events import diagnosis_score
 from ftc_pin.sim.fault_metrics import funnel_resets, lost_joints, position_range_exits, recovery_time
 from ftc_pin.sim.outcome import RunOutcome, failed_outcome, run_outcome
@@ -88,6 +89,10 @@ logger = logging.getLogger(__name__)
 
 #: The most samples one campaign takes (its rows are held in memory: ~2 KB per row).
 MAX_RUNS = 1_000_000
+
+
+#: what a campaign without the fault diagnoser runs with (``Campaign.diagnose=False``)
+NO_DIAGNOSIS = DiagnosisSettings(enabled=False)
 
 
 @dataclass(frozen=True)
@@ -114,6 +119,8 @@ class Campaign:
             the MuJoCo plant (with the sample's payload), or None for Pinocchio's.
         accommodate: every controller acts on the fault diagnoser's findings
             (:meth:`~ftc_pin.control.recovery.Recovery.accommodating`; docs/recovery.md §7).
+        diagnose: run the fault diagnoser (False: its per-step cost saved, the ``diag_*``
+            columns empty; not with ``accommodate``).
     """
 
     robot: RobotSource
@@ -128,6 +135,7 @@ class Campaign:
     law_modules: tuple[str, ...] = field(default=(), compare=False)
     mujoco: Any = None
     accommodate: bool = False
+    diagnose: bool = True
 
     def __post_init__(self):
         kinds = tuple(str(k).lower() for k in self.controllers)
@@ -148,6 +156,9 @@ class Campaign:
             raise InvalidParameter(f"batch_size must be >= 1, got {self.batch_size!r}.")
         if int(self.seed) < 0:
             raise InvalidParameter(f"seed must be >= 0, got {self.seed!r}.")
+        if self.accommodate and not self.diagnose:
+            raise InvalidParameter("accommodation acts on the diagnoser's findings: give "
+                                   "accommodate or diagnose=False, not both.")
         object.__setattr__(self, "runs", int(self.runs))
         object.__setattr__(self, "seed", int(self.seed))
         object.__setattr__(self, "batch_size", int(self.batch_size))
@@ -156,7 +167,8 @@ class Campaign:
     def create(cls, robot: RobotSource, *, scenario: Scenario | None = None,
                gains: GainSet | None = None, spec: CampaignSpec | None = None,
                controllers: Sequence[str] = PAPER_CONTROLLERS, runs: int = 10, seed: int = 0,
-               batch_size: int = 8, mujoco=None, accommodate: bool = False) -> "Campaign":
+               batch_size: int = 8, mujoco=None, accommodate: bool = False,
+               diagnose: bool = True) -> "Campaign":
         """A campaign on ``robot``; the default scenario and gains are the arm's.
 
         Defaults: for the paper's arm, :func:`~ftc_pin.sim.scenario.paper_scenario`
@@ -186,7 +198,7 @@ class Campaign:
         return cls(robot=robot, scenario=scenario, gains=gains, spec=spec,
                    controllers=tuple(controllers), runs=runs, seed=seed, batch_size=batch_size,
                    joint_names=tuple(model.joint_names), mujoco=mujoco,
-                   accommodate=bool(accommodate))
+                   accommodate=bool(accommodate), diagnose=bool(diagnose))
 
     # ------------------------------------------------------------ samples
     def sample(self, sample_id: int) -> Sample:
@@ -301,7 +313,8 @@ class Campaign:
                 try:
                     outcome = run_outcome(self.gains.controller(kind, robot, recovery=recovery),
                                           scenario,
-                                          None if plant is robot else plant, keep_result=True)
+                                          None if plant is robot else plant, keep_result=True,
+                                          diagnosis=None if self.diagnose else NO_DIAGNOSIS)
                 except Exception as exc:  # noqa: BLE001 - an unexpected error: this run's row
                     logger.warning("sample %d, %s failed: %s", s.id, kind, exc)
                     outcome = failed_outcome(exc)
@@ -330,6 +343,11 @@ class Campaign:
         row.update(self._fault_columns(s, outcome.result))
         joints = list(self.joint_names) if s.fault_joint == "all" else [s.fault_joint]
         result = outcome.result
+        if not self.diagnose:
+            row.update(FAILED_DIAGNOSIS)
+            row.update(status=outcome.status, diverged=outcome.diverged,
+                       diverged_at=outcome.diverged_at, error=outcome.message)
+            return row
         events = result.diagnoses if result is not None else []
         held = None
         if result is not None and s.fault_kind != "none":     # what a lock holds
@@ -369,6 +387,7 @@ class Campaign:
             "joint_names": list(self.joint_names),
             "spec": self.spec.as_dict(), "gains": self.gains.as_dict(),
             **({"accommodate": True} if self.accommodate else {}),
+            **({"diagnose": False} if not self.diagnose else {}),
             **({"plant": {"engine": "mujoco", **self.mujoco.as_dict()}}
                if self.mujoco is not None else {}),
             "scenario": {"duration": sc.duration, "dt": sc.dt, "integrator": sc.integrator,

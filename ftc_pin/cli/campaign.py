@@ -123,6 +123,9 @@ def cmd_campaign(args) -> int:
     folder = OutputFolder(args.out, command="campaign", names=CAMPAIGN_FILES, resume=True)
     if args.parquet:
         require_module("pyarrow", "--parquet", "parquet")
+    if args.accommodate and args.no_diagnosis:
+        raise UsageError("--accommodate acts on the fault diagnoser's findings: give "
+                         "--accommodate or --no-diagnosis, not both.")
     check_scheduler(args.scheduler)
     if args.workers > 1 and args.scheduler is None:
         from ftc_pin.campaign.executors import prestart_pool
@@ -148,7 +151,8 @@ def cmd_campaign(args) -> int:
                                    n for names in args.controllers for n in names)),
                                runs=args.runs, seed=args.seed,
                                mujoco=mujoco_options_from_args(args),
-                               batch_size=args.batch_size, accommodate=args.accommodate)
+                               batch_size=args.batch_size, accommodate=args.accommodate,
+                               diagnose=not args.no_diagnosis)
     where = (f"Dask scheduler {args.scheduler}" if args.scheduler
              else f"{args.workers} local worker processes" if args.workers > 1
              else "this process")
@@ -222,6 +226,9 @@ def register(sub) -> None:
     p.add_argument("--accommodate", action="store_true",
                    help="every controller acts on the fault diagnoser's findings (scaled "
                         "effectiveness, lost joints out of the model; docs/recovery.md §7)")
+    p.add_argument("--no-diagnosis", action="store_true",
+                   help="leave the fault diagnoser out (its per-step cost saved; the diag_* "
+                        "columns stay empty); not with --accommodate")
     p.add_argument("--no-plots", action="store_true",
                    help="skip the campaign's summary figures")
     p.set_defaults(func=cmd_campaign)

@@ -43,7 +43,8 @@ class RunOutcome:
 
 
 def run_outcome(controller, scenario, plant=None, *, keep_result: bool = False,
-                engine: str = "auto", check_initial_funnel: bool = True) -> RunOutcome:
+                engine: str = "auto", check_initial_funnel: bool = True,
+                diagnosis=None) -> RunOutcome:
     """Simulate one run and wrap it as a :class:`RunOutcome` (never raises FtcPinError).
 
     Args:
@@ -53,12 +54,15 @@ def run_outcome(controller, scenario, plant=None, *, keep_result: bool = False,
         engine: as :func:`~ftc_pin.sim.simulator.simulate`.
         check_initial_funnel: as :func:`~ftc_pin.sim.simulator.simulate`.
         keep_result: keep the SimResult in the outcome (memory: T × ~20 nv floats).
+        diagnosis: as :func:`~ftc_pin.sim.simulator.simulate` (None: its default).
     """
     from ftc_pin.sim.simulator import simulate
 
     try:
+        extra = {} if diagnosis is None else {"diagnosis": diagnosis}
         result = simulate(controller, scenario, plant, engine=engine,
-                          check_initial_funnel=check_initial_funnel, on_divergence="record")
+                          check_initial_funnel=check_initial_funnel, on_divergence="record",
+                          **extra)
     except FtcPinError as exc:
         return failed_outcome(exc)
     metrics = run_metrics(result, scenario.metrics_window,
