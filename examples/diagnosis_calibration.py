@@ -7,7 +7,7 @@
 FTBCESO's default-law runs on fault-free samples of each arm's default campaign (payload, force
 and initial error sampled; seed 1, not the seed the campaigns report on): per joint the
 deviation's noise and the residual's largest value against the diagnoser's ``fit_noise`` and
-``floor`` (ftc_pin/experiments/diagnosis_calibration.py). Writes OUT/calibration.md,
+``floor`` (ftc_pin/studies/diagnosis_calibration.py). Writes OUT/calibration.md,
 calibration.json and provenance.json.
 """
 
@@ -22,9 +22,9 @@ from ftc_pin._outputs import OutputFolder, write_text
 from ftc_pin._validation import number
 from ftc_pin.campaign import RobotSource
 from ftc_pin.exceptions import FtcPinError
-from ftc_pin.experiments.diagnosis_calibration import fault_free_noise, noise_markdown
 from ftc_pin.provenance import command_line, markdown_note, write_provenance
 from ftc_pin.sim.diagnosis import DEFAULT_DIAGNOSIS
+from ftc_pin.studies.diagnosis_calibration import fault_free_noise, noise_markdown
 
 FILES = ("calibration.md", "calibration.json")
 

@@ -54,7 +54,7 @@ standard deviations 0.1 for α − 1 and 5 % u_mi for ũ, so a 28 N·m wrist is 
 shoulder is (the first version assumed 1 N·m of noise on every joint: on the paper arm's
 100 N·m joints that is 1 %, on the UR5's wrists 3.6 %, where a lock's deviation of 0.4 N·m never
 moved α̂). ``fit_noise`` = 0.2 % is set from fault-free runs of the calibration seed
-(:mod:`ftc_pin.experiments.diagnosis_calibration`): the deviation's standard deviation is
+(:mod:`ftc_pin.studies.diagnosis_calibration`): the deviation's standard deviation is
 1.3e-4 – 5.5e-4 u_m on the paper arm, the UR5 and the Panda, with rare spikes (the friction's sign).
 The kind (:func:`decide_kind`) is decided once the fit's variance of α̂ has fallen to
 ``confidence`` of its prior after ``window`` seconds, at ``window_max`` at the latest, or as
