@@ -243,27 +243,3 @@ def publish(src, dst) -> Path:
     return add_record(dst.parent, {**rec, "files": [dst.name],
                                    "note": f"copied from {src.name} of that command's output"
                                    + (f"; {rec['note']}" if rec.get("note") else "")})
-
-
-def main(argv=None) -> int:
-    """``python -m ftc_pin.provenance publish SRC DST``: copy a result file with its record."""
-    import argparse
-
-    from ftc_pin.exceptions import FtcPinError
-
-    parser = argparse.ArgumentParser(prog="python -m ftc_pin.provenance", description=main.__doc__)
-    sub = parser.add_subparsers(dest="cmd", required=True)
-    p = sub.add_parser("publish", help="copy SRC to DST with SRC's provenance record")
-    p.add_argument("src")
-    p.add_argument("dst")
-    args = parser.parse_args(argv)
-    try:
-        print(publish(args.src, args.dst))
-    except FtcPinError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

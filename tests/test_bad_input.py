@@ -178,6 +178,15 @@ def test_class_numbers_range_checked(argv, needle, tmp_path, capsys):
     assert rc == 2 and len(err) == 1 and needle in err[0]
 
 
+def test_class_publish_without_a_record_is_one_line(tmp_path, capsys):
+    """``ftc-pin publish`` of a file no ftc_pin command wrote: one line, exit 2, nothing copied."""
+    loose = tmp_path / "loose.png"
+    loose.write_bytes(b"x")
+    rc, _, err = _run(["publish", loose, tmp_path / "results" / "loose.png"], capsys)
+    assert rc == 2 and len(err) == 1 and "provenance record" in err[0]
+    assert not (tmp_path / "results").exists()
+
+
 def test_class_api_errors_are_ftcpin_and_builtin_compatible():
     """from_urdf(None), mass_matrix("ab"), Scenario(duration="ten"), GainSet(k10="x") raise
     InvalidType: an FtcPinError that is also a TypeError and a ValueError."""

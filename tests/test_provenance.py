@@ -138,3 +138,16 @@ def test_command_line_and_markdown_note():
     note = markdown_note("ftc-pin survey", commit="0123456789abcdef", version="9.9", when="2026-01-01")
     assert note == "Provenance: `ftc-pin survey` — ftc_pin 9.9, commit 0123456789 (2026-01-01)."
     assert NOTE.search(note)
+
+
+def test_the_publish_command(tmp_path, capsys):
+    """``ftc-pin publish SRC DST``: the file and its record copied, exit 0, one line printed."""
+    from ftc_pin.cli.app import main
+
+    src, dst = tmp_path / "run" / "table.md", tmp_path / "results" / "table.md"
+    src.parent.mkdir()
+    src.write_text("| a |\n")
+    write_provenance(src.parent, [src], command="ftc-pin campaign --paper", settings={})
+    assert main(["publish", str(src), str(dst)]) == 0
+    assert dst.read_text() == "| a |\n" and record_for(dst)["command"] == "ftc-pin campaign --paper"
+    assert "published" in capsys.readouterr().out

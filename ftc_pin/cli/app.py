@@ -160,10 +160,22 @@ def _share_common_options(sub, formatter) -> None:
 
 def _extra_commands():
     """The other sub-commands, one module of this package each."""
-    from ftc_pin.cli import bench, campaign, kernel, reproduce, simulate, snapshot, study, survey, tune
+    from ftc_pin.cli import (
+        bench,
+        campaign,
+        kernel,
+        publish,
+        reproduce,
+        simulate,
+        snapshot,
+        study,
+        survey,
+        tune,
+    )
 
     return [reproduce.register, simulate.register, snapshot.register, bench.register,
-            campaign.register, tune.register, kernel.register, survey.register, study.register]
+            campaign.register, tune.register, kernel.register, survey.register, study.register,
+            publish.register]
 
 
 def _one_line(exc: BaseException) -> str:
