@@ -74,7 +74,7 @@ def main() -> int:
     else:
         base = default_scenario(robot)
         gains = default_gains(robot, base)
-    limits = np.broadcast_to(np.asarray(base.saturation.resolve(robot), dtype=float), (robot.nv,))
+    limits = base.saturation.resolve(robot)
     onset = base.external_force.onset if base.external_force is not None else 10.0
     lines = [f"Unsampled faults on {robot.name} ({payload:g} kg payload the model lacks); max |e| "
              "over the last 10 s [rad]", "",

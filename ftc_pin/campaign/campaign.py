@@ -303,9 +303,8 @@ class Campaign:
             try:
                 scenario = self.scenario_for(s, robot)
                 plant = self.robot.plant(s.payload_kg, self.mujoco)
-                limits = dict(zip(self.joint_names, np.broadcast_to(
-                    np.asarray(scenario.saturation.resolve(robot), dtype=float),
-                    (len(self.joint_names),)).tolist()))
+                limits = dict(zip(self.joint_names,
+                                  scenario.saturation.resolve(robot).tolist()))
             except Exception as exc:  # noqa: BLE001 - this sample's set-up: "error" rows
                 rows.extend(self._row(s, kind, failed_outcome(exc)) for kind in self.controllers)
                 continue
@@ -344,17 +343,15 @@ class Campaign:
         joints = list(self.joint_names) if s.fault_joint == "all" else [s.fault_joint]
         result = outcome.result
         if not self.diagnose:
-            row.update(FAILED_DIAGNOSIS)
-            row.update(status=outcome.status, diverged=outcome.diverged,
-                       diverged_at=outcome.diverged_at, error=outcome.message)
-            return row
-        events = result.diagnoses if result is not None else []
-        held = None
-        if result is not None and s.fault_kind != "none":     # what a lock holds
-            k = min(int(np.searchsorted(result.t, s.fault_onset)), len(result.t) - 1)
-            held = {name: float(result.tau[k, j]) for j, name in enumerate(self.joint_names)}
-        row.update(diagnosis_score(events, s.fault_kind, joints, s.fault_onset, s.fault_end,
-                                   s.fault_value, held=held, limits=limits))
+            row.update(FAILED_DIAGNOSIS)          # nothing diagnosed: the empty columns
+        else:
+            events = result.diagnoses if result is not None else []
+            held = None
+            if result is not None and s.fault_kind != "none":     # what a lock holds
+                k = min(int(np.searchsorted(result.t, s.fault_onset)), len(result.t) - 1)
+                held = {name: float(result.tau[k, j]) for j, name in enumerate(self.joint_names)}
+            row.update(diagnosis_score(events, s.fault_kind, joints, s.fault_onset,
+                                       s.fault_end, s.fault_value, held=held, limits=limits))
         row.update(status=outcome.status, diverged=outcome.diverged,
                    diverged_at=outcome.diverged_at, error=outcome.message)
         return row

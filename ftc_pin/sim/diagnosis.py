@@ -292,6 +292,17 @@ def known_part(v, M, C, G, jac, force_on, force, fv, fc, out):
 
 
 @njit(cache=True)
+def deconvolve(previous, now, gain):
+    """The deviation that drove the residual from ``previous`` to ``now`` over one step.
+
+    The discrete observer r_k = r_{k−1} + g (δ_{k−1} − r_{k−1}), g = K_O dt, solved for δ:
+    δ_{k−1} = r_{k−1} + (r_k − r_{k−1}) / g. Scalars (the diagnoser) or arrays (the
+    calibration, :mod:`ftc_pin.studies.diagnosis_calibration`) alike.
+    """
+    return previous + (now - previous) / gain
+
+
+@njit(cache=True)
 def _fit_prior(st, i, limit, noise2):
     """Joint i's fault fit back to "healthy" with its prior covariance (module constants)."""
     st[_TA, i] = 0.0
@@ -439,7 +450,7 @@ def diagnosis_step(p, st, sc, gravity, jac, work, dead, k, t, dt, v, M, C, G, fo
         rho = st[_R, i] - sc[_M] * st[_PHI, i]
         # the deviation of the last step, unfiltered: the observer's own equation solved for it,
         # δ_{k-1} = ρ_{k-1} + (ρ_k − ρ_{k-1}) / (K_O dt), paired with the command then held
-        delta = st[_RPREV, i] + (rho - st[_RPREV, i]) / gain
+        delta = deconvolve(st[_RPREV, i], rho, gain)
         st[_RPREV, i] = rho
         g1 = 0.0
         g2 = 0.0
@@ -636,5 +647,5 @@ def decouple(dead, M, C, Ml, Cl):
 
 
 __all__ = ["DEFAULT_DIAGNOSIS", "DiagnosisPack", "DiagnosisParams", "DiagnosisSettings",
-           "KIND_NAMES", "accommodate", "decide_kind", "decouple", "diagnosis_pack",
+           "KIND_NAMES", "accommodate", "decide_kind", "deconvolve", "decouple", "diagnosis_pack",
            "diagnosis_step", "known_part", "remember_sent"]

@@ -106,8 +106,7 @@ class ControllerStepper:
         self._reference = tabulate_reference(scenario, model, scenario.times())
         _, self._rk = rk_tableau(scenario.integrator)
         self._switches, self._observer, _ = controller_packs(controller, True)
-        limits = np.broadcast_to(np.asarray(scenario.saturation.resolve(model), dtype=float),
-                                 (nv,))
+        limits = scenario.saturation.resolve(model)
         self._env = scenario_environment(scenario, nv, limits)
         self._dims = Dims(model.nq, nv, bool(model.is_euclidean), False)
         self._model, self._owner = model, None

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ftc_pin.sim.diagnosis import DEFAULT_DIAGNOSIS, DiagnosisSettings
+from ftc_pin.sim.diagnosis import DEFAULT_DIAGNOSIS, DiagnosisSettings, deconvolve
 
 
 @dataclass(frozen=True)
@@ -49,8 +49,9 @@ class JointNoise:
 
 
 def deconvolved_deviation(residual: np.ndarray, k_o: float, dt: float) -> np.ndarray:
-    """δ_k = ρ_k + (ρ_{k+1} − ρ_k)/(K_O dt): the first-order residual's input, shape (T−1, nv)."""
-    return residual[:-1] + (residual[1:] - residual[:-1]) / (k_o * dt)
+    """The residual's input, step by step, shape (T−1, nv) (:func:`~ftc_pin.sim.diagnosis.deconvolve`)."""
+    residual = np.ascontiguousarray(residual, dtype=float)
+    return deconvolve(residual[:-1], residual[1:], k_o * dt)
 
 
 def fault_free_noise(source, runs: int = 20, seed: int = 1,
@@ -80,8 +81,7 @@ def fault_free_noise(source, runs: int = 20, seed: int = 1,
         plant = campaign.robot.plant(sample.payload_kg, None)
         result = simulate(campaign.gains.controller("ftbceso", robot), scenario,
                           None if plant is robot else plant, diagnosis=settings)
-        limits = np.broadcast_to(np.asarray(scenario.saturation.resolve(robot), dtype=float),
-                                 (nv,))
+        limits = scenario.saturation.resolve(robot)
         late = result.t >= settings.settle
         delta = deconvolved_deviation(result.residual, settings.observer_gain,
                                       scenario.dt)[late[:-1]]
