@@ -303,7 +303,7 @@ def deconvolve(previous, now, gain):
 
 
 @njit(cache=True)
-def _fit_prior(st, i, limit, noise2):
+def _fit_prior(st, i, limit):
     """Joint i's fault fit back to "healthy" with its prior covariance (module constants)."""
     st[_TA, i] = 0.0
     st[_TB, i] = 0.0
@@ -464,7 +464,7 @@ def diagnosis_step(p, st, sc, gravity, jac, work, dead, k, t, dt, v, M, C, G, fo
         if kind == HEALTHY:
             if t >= p.settle and abs(rho) > thr:
                 if st[_COUNT, i] == 0.0:     # first crossing: the fit starts here
-                    _fit_prior(st, i, limits[i], noise2)
+                    _fit_prior(st, i, limits[i])
                     st[_UPRE, i] = st[_UBAR, i]      # about what it delivered before
                 st[_COUNT, i] += 1.0
             else:
@@ -562,7 +562,7 @@ def diagnosis_step(p, st, sc, gravity, jac, work, dead, k, t, dt, v, M, C, G, fo
                     # the fault as classified predicts a deviation the residual does not show:
                     # it has ended or changed — the fit starts again from "healthy" and the
                     # kind is decided anew (the alarm stands meanwhile)
-                    _fit_prior(st, i, limits[i], noise2)
+                    _fit_prior(st, i, limits[i])
                     st[_TAC, i] = 0.0
                     st[_TBC, i] = 0.0
                     st[_TDET, i] = t
