@@ -20,6 +20,7 @@ from dataclasses import replace
 import numpy as np
 
 from ftc_pin._outputs import OutputFolder, write_text
+from ftc_pin._validation import number
 from ftc_pin.campaign import RobotSource
 from ftc_pin.control.recovery import Recovery
 from ftc_pin.exceptions import FtcPinError
@@ -63,7 +64,8 @@ def main() -> int:
     try:
         source = RobotSource("paper") if args.robot is None else RobotSource("example", args.robot)
         robot = source.load()
-        payload = (1.0 if args.robot is None else 0.0) if args.payload is None else args.payload
+        payload = ((1.0 if args.robot is None else 0.0) if args.payload is None
+                   else number("--payload", args.payload, low=0.0, unit="kg"))
         plant = source.plant(payload) if payload > 0 else robot
         folder = OutputFolder(args.out, command="unsampled-faults", names=FILES, force=args.force)
     except FtcPinError as exc:
