@@ -129,6 +129,19 @@ def _read_manifest(folder: Path) -> dict:
     return {str(k): v for k, v in files.items() if isinstance(v, dict)}
 
 
+def _is_shared_record(path: Path) -> bool:
+    """True when ``path`` is ftc_pin's provenance record (``{"records": [...]}``), manifest or not.
+
+    Published folders hold records copied there before manifests existed; every command only
+    adds to such a record (``provenance.add_record`` keeps the other entries), so it is shared.
+    """
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return isinstance(data, dict) and isinstance(data.get("records"), list)
+
+
 def _folder_for(path: Path) -> "OutputFolder | None":
     resolved = path.resolve()
     for folder in reversed(_ACTIVE.get()):
@@ -188,8 +201,8 @@ class OutputFolder:
         """True when the manifest says this command wrote ``name`` and it is unchanged since."""
         entry = self.manifest.get(name)
         target = self.path / name
-        if entry and name in SHARED and target.is_file():
-            return True      # ftc_pin's shared record: any command adds to it
+        if name in SHARED and target.is_file() and (entry or _is_shared_record(target)):
+            return True      # ftc_pin's shared record: any command adds to it, none replaces it
         if not entry or entry.get("command") != self.command or not target.is_file():
             return False
         if entry.get("grows"):

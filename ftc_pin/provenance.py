@@ -225,9 +225,15 @@ def markdown_note(command: str, *, commit: str | None = None, version: str | Non
 def publish(src, dst) -> Path:
     """Copy the result file ``src`` to ``dst`` and its provenance record with it.
 
+    The copy is atomic and follows the output rule (``ftc_pin._outputs``): called directly it
+    replaces only a file ``publish`` wrote there before and never a user's; under the
+    ``ftc-pin publish`` command an earlier published file is replaced only with ``--force``.
+
     Raises:
         ProvenanceMissing: ``src`` is missing or has no record (a file without one must not be
             published).
+        OutputPathError: ``dst`` holds a file ``publish`` did not write (or, under the command
+            without ``--force``, one it did).
     """
     from ftc_pin.exceptions import ProvenanceMissing
 
@@ -238,8 +244,10 @@ def publish(src, dst) -> Path:
                                 "regenerate it with the ftc_pin command that writes it.")
     if not src.is_file():
         raise ProvenanceMissing(f"{src} does not exist: regenerate it first.")
-    dst.parent.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(src, dst)
-    return add_record(dst.parent, {**rec, "files": [dst.name],
-                                   "note": f"copied from {src.name} of that command's output"
-                                   + (f"; {rec['note']}" if rec.get("note") else "")})
+    from ftc_pin._outputs import atomic_write, writing_into
+
+    with writing_into(dst.parent, "publish", names=(dst.name, PROVENANCE_FILE)):
+        atomic_write(dst, lambda tmp: shutil.copyfile(src, tmp))
+        return add_record(dst.parent, {**rec, "files": [dst.name],
+                                       "note": f"copied from {src.name} of that command's output"
+                                       + (f"; {rec['note']}" if rec.get("note") else "")})

@@ -151,3 +151,45 @@ def test_the_publish_command(tmp_path, capsys):
     assert main(["publish", str(src), str(dst)]) == 0
     assert dst.read_text() == "| a |\n" and record_for(dst)["command"] == "ftc-pin campaign --paper"
     assert "published" in capsys.readouterr().out
+
+
+def test_publish_never_replaces_a_file_it_was_not_asked_to(tmp_path, capsys):
+    """A second publish to the same DST is refused (exit 2, one line) until --force; a file
+    ftc_pin did not write at DST is refused with --force too and left as it was."""
+    from ftc_pin.cli.app import main
+
+    src, dst = tmp_path / "run" / "table.md", tmp_path / "results" / "table.md"
+    src.parent.mkdir()
+    src.write_text("| a |\n")
+    write_provenance(src.parent, [src], command="ftc-pin campaign --paper", settings={})
+    assert main(["publish", str(src), str(dst)]) == 0
+    src.write_text("| b |\n")
+    capsys.readouterr()
+    assert main(["publish", str(src), str(dst)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "--force" in err and dst.read_text() == "| a |\n"
+    assert main(["publish", "--force", str(src), str(dst)]) == 0
+    assert dst.read_text() == "| b |\n"
+    mine = tmp_path / "results" / "mine.md"
+    mine.write_text("my notes\n")
+    capsys.readouterr()
+    assert main(["publish", "--force", str(src), str(mine)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "never replaces" in err
+    assert mine.read_text() == "my notes\n"
+    assert [r["files"] for r in read_provenance(dst.parent)] == [["table.md"]]
+
+
+def test_publish_adds_to_a_record_that_predates_the_manifest(tmp_path):
+    """A published folder whose provenance.json was copied there without a manifest (results/)
+    takes a new file: the record is added to, the earlier entries kept."""
+    src, folder = tmp_path / "run" / "a.md", tmp_path / "results"
+    src.parent.mkdir()
+    folder.mkdir()
+    src.write_text("a\n")
+    write_provenance(src.parent, [src], command="ftc-pin survey", settings={})
+    (folder / "old.md").write_text("old\n")
+    (folder / "provenance.json").write_text(json.dumps({"records": [
+        {"files": ["old.md"], "command": "ftc-pin study"}]}))
+    publish(src, folder / "a.md")
+    assert sorted(f for r in read_provenance(folder) for f in r["files"]) == ["a.md", "old.md"]
