@@ -296,7 +296,7 @@ class Campaign:
         """
         import_laws(self.law_modules)      # a worker process learns the campaign's laws
         robot = self.robot.load()
-        recovery = Recovery.accommodating() if self.accommodate else None
+        recovery = self.recovery()
         rows: list[dict[str, Any]] = []
         for i in sample_ids:
             s = self.sample(i)
@@ -374,6 +374,10 @@ class Campaign:
                 "lost_joints": " ".join(lost_joints(result)) if not diverged else "",
                 "left_position_range": " ".join(position_range_exits(result, lower, upper))}
 
+    def recovery(self) -> Recovery:
+        """The mechanisms every controller of the campaign runs with (part of its identity)."""
+        return Recovery.accommodating() if self.accommodate else Recovery()
+
     # ------------------------------------------------------------ identity
     def describe(self) -> dict:
         """A JSON-friendly description; its hash identifies the campaign's table."""
@@ -384,6 +388,7 @@ class Campaign:
             "joint_names": list(self.joint_names),
             "spec": self.spec.as_dict(), "gains": self.gains.as_dict(),
             **({"accommodate": True} if self.accommodate else {}),
+            "recovery": self.recovery().as_dict(),
             **({"diagnose": False} if not self.diagnose else {}),
             **({"plant": {"engine": "mujoco", **self.mujoco.as_dict()}}
                if self.mujoco is not None else {}),

@@ -141,6 +141,8 @@ class BacksteppingParams(NamedTuple):
         consistent_exit: α̇1 along the clipped error's rate outside the funnel
             (:class:`~ftc_pin.control.recovery.Recovery`).
         damping: λd of the damping injection −λd M e2 [rad/s] (0: off).
+        implicit_fractional: K21 e2^β discretised implicitly over the control period
+            (:func:`implicit_power`; :class:`~ftc_pin.control.recovery.Recovery`).
     """
 
     s1: np.ndarray
@@ -157,6 +159,7 @@ class BacksteppingParams(NamedTuple):
     eso_compensation: bool
     consistent_exit: bool
     damping: float
+    implicit_fractional: bool
 
 
 class BacksteppingController(Controller):
@@ -193,7 +196,8 @@ class BacksteppingController(Controller):
             exit_margin=float(funnel.exit_margin), beta=float(gains.beta),
             eps=float(gains.smoothing), fractional=bool(self._fractional),
             eso_compensation=self.eso_compensation,
-            consistent_exit=bool(recovery.consistent_exit), damping=float(recovery.damping))
+            consistent_exit=bool(recovery.consistent_exit), damping=float(recovery.damping),
+            implicit_fractional=bool(recovery.implicit_fractional))
         super().__init__(model, name=name, params=params, funnel=funnel,
                          observer_gains=observer_gains or ObserverGains(), recovery=recovery)
 
@@ -204,7 +208,7 @@ class BacksteppingController(Controller):
 
     def control(self, t: float, q: np.ndarray, v: np.ndarray, reference_position: np.ndarray,
                 reference: ReferenceSample, x3_hat: np.ndarray, terms=None,
-                mu_terms: np.ndarray | None = None) -> ControlSample:
+                mu_terms: np.ndarray | None = None, dt: float = 0.0) -> ControlSample:
         """Evaluate (31)–(33)/(45) at one time, with every intermediate term.
 
         Args:
@@ -217,6 +221,8 @@ class BacksteppingController(Controller):
             terms: precomputed DynamicsTerms of the controller model at (q, v), or None.
             mu_terms: μ, μ̇, μ̈ per joint of the run-time funnel, shape (3, nv)
                 (:func:`~ftc_pin.control.funnel.funnel_mu`); None: the nominal funnel (21) at t.
+            dt: the control period [s] the command is held over, for the implicit fractional
+                term (``Recovery.implicit_fractional``); 0: the explicit term of (45).
         """
         m = self.model
         if terms is None:
@@ -226,12 +232,78 @@ class BacksteppingController(Controller):
             mu_terms = np.repeat(np.array(self.funnel.mu_derivatives(t))[:, None], m.nv, axis=1)
         u, z, H, alpha1, alpha1_dot, e2, inside = backstepping_terms(
             e1, v, reference.velocity, reference.acceleration, x3_hat,
-            terms.mass_matrix, terms.coriolis_matrix, terms.gravity, mu_terms, self.law_params)
+            terms.mass_matrix, terms.coriolis_matrix, terms.gravity, mu_terms, self.law_params,
+            float(dt))
         return ControlSample(u, e1, z, H, alpha1, alpha1_dot, e2, inside)
 
 
 @njit(cache=True)
-def backstepping_terms(e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu_terms, p):
+def inverse_diagonal(M):
+    """diag(M⁻¹) of a symmetric positive-definite M, shape (nv,), by Cholesky (plain loops).
+
+    (M⁻¹)_ii is the velocity change per unit impulse of joint i's own torque: 1/(M⁻¹)_ii is
+    the inertia joint i's command meets, coupling included (≤ M_ii).
+    """
+    n = M.shape[0]
+    L = np.zeros((n, n))
+    for j in range(n):
+        d = M[j, j]
+        for k in range(j):
+            d -= L[j, k] * L[j, k]
+        L[j, j] = np.sqrt(d)
+        for i in range(j + 1, n):
+            acc = M[i, j]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            L[i, j] = acc / L[j, j]
+    out = np.zeros(n)
+    col = np.empty(n)
+    for c in range(n):              # column c of L⁻¹ by forward substitution
+        for i in range(n):
+            acc = 1.0 if i == c else 0.0
+            for k in range(c, i):
+                acc -= L[i, k] * col[k]
+            col[i] = acc / L[i, i] if i >= c else 0.0
+        for i in range(c, n):      # (M⁻¹)_cc = Σ_i (L⁻¹)_ic²  (M⁻¹ = L⁻ᵀ L⁻¹)
+            out[c] += col[i] * col[i]
+    return out
+
+
+@njit(cache=True)
+def implicit_power(e, c, beta):
+    r"""The implicit (backward-Euler) discretisation of ξ^β = |ξ|^β sign ξ over one step.
+
+    Returns ȳ^β (signed) where ȳ solves ȳ + c |ȳ|^β sign ȳ = e, i.e. the fractional term
+    evaluated at the error it leaves after one control period h when c = h (M⁻¹)_ii K21
+    (Acary & Brogliato, Systems & Control Letters 59 (2010); Polyakov, Efimov & Brogliato,
+    SIAM J. Control Optim. 57 (2019): the explicit discretisation of a finite-time term
+    chatters, the implicit one converges in finite steps without). With s = |ȳ|^β the
+    equation is s^(1/β) + c s = |e|, increasing and convex in s ≥ 0: Newton from the upper
+    bound min(|e|/c, |e|^β) descends monotonically onto the root. c = 0 gives |e|^β sign e.
+
+    Args:
+        e: e2 of one joint [rad/s].
+        c: h (M⁻¹)_ii K21 ≥ 0 [(rad/s)^(1−β)].
+        beta: β in (0, 1).
+    """
+    a = abs(e)
+    if a == 0.0:
+        return 0.0
+    if c <= 0.0:
+        return a ** beta * np.sign(e)
+    s = min(a / c, a ** beta)
+    inv_b = 1.0 / beta
+    for _ in range(50):
+        f = s ** inv_b + c * s - a
+        step = f / (inv_b * s ** (inv_b - 1.0) + c)
+        s -= step
+        if step <= 1e-14 * s:
+            break
+    return s * np.sign(e)
+
+
+@njit(cache=True)
+def backstepping_terms(e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu_terms, p, dt):
     """The backstepping core, joint by joint (all joint-wise terms are diagonal).
 
     Implements (24), (29), (32) with Ψ expanded, the analytic α̇1 (module
@@ -253,6 +325,7 @@ def backstepping_terms(e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu_terms, p):
         mu_terms: rows μ, μ̇, μ̈ per joint at t, shape (3, nv) (the run-time funnel,
             :func:`~ftc_pin.control.funnel.funnel_mu`).
         p: :class:`BacksteppingParams`.
+        dt: the control period h [s] (the implicit fractional term's step; unused otherwise).
 
     Returns:
         (u, z, H, α1, α̇1, e2, inside).
@@ -265,6 +338,9 @@ def backstepping_terms(e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu_terms, p):
     consistent_exit = p.consistent_exit
     damping = p.damping
     n = e1.shape[0]
+    implicit = fractional and p.implicit_fractional and dt > 0.0
+    if implicit:
+        m_inv = inverse_diagonal(M)
     z = np.empty(n)
     H = np.empty(n)
     alpha1 = np.empty(n)
@@ -309,7 +385,9 @@ def backstepping_terms(e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu_terms, p):
                          - h_inv * phi_dot)
         e2[i] = v[i] - alpha1[i]                                     # (31)
         feedback[i] = -z_weight[i] * H[i] * z[i] - k20[i] * e2[i]
-        if fractional:
+        if implicit:
+            feedback[i] -= k21[i] * implicit_power(e2[i], dt * m_inv[i] * k21[i], beta)
+        elif fractional:
             feedback[i] -= k21[i] * abs(e2[i]) ** beta * np.sign(e2[i])
         accel[i] = alpha1_dot[i] - x3_hat[i] if eso_compensation else alpha1_dot[i]
     u = np.empty(n)                                                  # (33)/(45)/(54)/(55)
@@ -333,7 +411,7 @@ def backstepping_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, m
     Writes u (33)/(45)/(54)/(55) to out[0] and e_z (24) to out[1]; no memory of its own (the
     ESO is integrated with the plant by the simulator).
     """
-    u, z, _, _, _, _, _ = backstepping_terms(e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, p)
+    u, z, _, _, _, _, _ = backstepping_terms(e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, p, dt)
     out[LAW_U] = u
     out[LAW_Z] = z
 

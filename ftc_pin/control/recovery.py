@@ -70,6 +70,17 @@ failures; each is on by default and can be switched off alone
   records estimates, and for BCESO/FTBCESO alike (the law then has x̂3 = 0 for a
   moment, as after an exit). A plant that stops being finite still ends the run.
 
+* **implicit_fractional** — a discretisation, not a recovery: FTBCESO's K21 e2^β of (45),
+  evaluated explicitly at 1 kHz, has a gain K21 |e2|^(β−1) that exceeds the deadbeat gain
+  1/(h (M⁻¹)_ii) near e2 = 0, so the sampled loop overshoots at every step: a period-2 limit
+  cycle of |e2| ≈ (h (M⁻¹)_ii K21)^(1/(1−β)) (UR5 shoulder lift: ±1.5 N·m at the control rate
+  in the default scenario). Implicitly (backward Euler, Acary & Brogliato 2010; Polyakov,
+  Efimov & Brogliato 2019) the term is K21 ē2^β at the ē2 it leaves after the step — the
+  paper's term wherever |e2| is well above that band, no chattering inside it. Off by default
+  (the default law's published numbers are those of the explicit term); on in
+  :meth:`Recovery.accommodating`, because a lock-in-place freezes whatever the command was at
+  its onset.
+
 :meth:`Recovery.strict` switches everything off: the paper's law (19), (32),
 (45) exactly as ftc_pin ran it before (its trajectories are bit for bit those
 of earlier releases; ``ftc-pin reproduce --strict``).
@@ -103,6 +114,10 @@ class Recovery:
         accommodate_lost_joint: a joint found locked or floating is taken out of the model the
             healthy joints are controlled with (the reduced model) and out of the ESO's reset
             trigger; back in when the diagnoser sees the fault clear (off by default).
+        implicit_fractional: FTBCESO's K21 e2^β of (45) discretised implicitly over the control
+            period (:func:`~ftc_pin.control.backstepping.implicit_power`): the explicit term
+            chatters at the control rate, and a lock freezes the command at a random peak of
+            it (off by default; on in :meth:`accommodating`; docs/recovery.md §8).
     """
 
     consistent_exit: bool = True
@@ -114,11 +129,13 @@ class Recovery:
     reset_diverged_observer: bool = True
     accommodate_effectiveness: bool = False
     accommodate_lost_joint: bool = False
+    implicit_fractional: bool = False
 
     def __post_init__(self):
         for name in ("consistent_exit", "saturate_command", "funnel_reset",
                      "reset_observer_on_exit", "reset_diverged_observer",
-                     "accommodate_effectiveness", "accommodate_lost_joint"):
+                     "accommodate_effectiveness", "accommodate_lost_joint",
+                     "implicit_fractional"):
             if not isinstance(getattr(self, name), bool):
                 raise InvalidType(f"Recovery.{name} must be True or False, got "
                                   f"{getattr(self, name)!r}.")
@@ -136,20 +153,24 @@ class Recovery:
         """The paper's literal law: every mechanism off."""
         return cls(consistent_exit=False, saturate_command=False, funnel_reset=False,
                    damping=0.0, reset_observer_on_exit=False, reset_diverged_observer=False,
-                   accommodate_effectiveness=False, accommodate_lost_joint=False)
+                   accommodate_effectiveness=False, accommodate_lost_joint=False,
+                   implicit_fractional=False)
 
     @classmethod
     def accommodating(cls, **changes) -> "Recovery":
-        """The default mechanisms plus both accommodation mechanisms (docs/recovery.md §7)."""
+        """ftc_pin's active fault-tolerant law (docs/recovery.md §7, §8).
+
+        The default mechanisms, both accommodation mechanisms and the implicit fractional term.
+        """
         return cls(**{"accommodate_effectiveness": True, "accommodate_lost_joint": True,
-                      **changes})
+                      "implicit_fractional": True, **changes})
 
     @property
     def is_strict(self) -> bool:
         """True when every mechanism is off."""
         return not (self.consistent_exit or self.saturate_command or self.funnel_reset
                     or self.damping > 0 or self.reset_observer_on_exit
-                    or self.reset_diverged_observer)
+                    or self.reset_diverged_observer or self.implicit_fractional)
 
     def as_dict(self) -> dict:
         """JSON-friendly view."""
@@ -160,7 +181,8 @@ class Recovery:
                 "reset_observer_on_exit": self.reset_observer_on_exit,
                 "reset_diverged_observer": self.reset_diverged_observer,
                 "accommodate_effectiveness": self.accommodate_effectiveness,
-                "accommodate_lost_joint": self.accommodate_lost_joint}
+                "accommodate_lost_joint": self.accommodate_lost_joint,
+                "implicit_fractional": self.implicit_fractional}
 
 
 DEFAULT_RECOVERY = Recovery()
