@@ -75,7 +75,8 @@ failures; each is on by default and can be switched off alone
   1/(h (M⁻¹)_ii) near e2 = 0, so the sampled loop overshoots at every step: a period-2 limit
   cycle of |e2| ≈ (h (M⁻¹)_ii K21)^(1/(1−β)) (UR5 shoulder lift: ±1.5 N·m at the control rate
   in the default scenario). Implicitly (backward Euler, Acary & Brogliato 2010; Polyakov,
-  Efimov & Brogliato 2019) the term is K21 ē2^β at the ē2 it leaves after the step — the
+  Efimov & Brogliato 2019) the term is K21 ē2^β at the ē2 it leaves after the step, the
+  joints coupled through M (per joint alone a fifth of the chattering is left) — the
   paper's term wherever |e2| is well above that band, no chattering inside it. Off by default
   (the default law's published numbers are those of the explicit term); on in
   :meth:`Recovery.accommodating`, because a lock-in-place freezes whatever the command was at
