@@ -171,6 +171,7 @@ def test_class_silent_rerun_leaves_no_stale_npz(tmp_path, capsys):
     (["campaign", "--paper", "--runs", "1", "--accommodate", "--no-diagnosis"],
      "--no-diagnosis"),
     (["simulate", "--urdf", URDF, "--duration", "1e6", "--dt", "1e-6"], "TB"),
+    (["simulate", "--paper", "--strict", "--fractional", "implicit"], "--fractional implicit"),
 ])
 def test_class_numbers_range_checked(argv, needle, tmp_path, capsys):
     """Seeds, worker counts and absurd step counts (with the memory estimate) are refused up front."""

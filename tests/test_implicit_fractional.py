@@ -109,3 +109,21 @@ def test_implicit_term_is_off_by_default_and_on_when_accommodating():
     assert not Recovery().implicit_fractional and not Recovery.strict().implicit_fractional
     assert Recovery.accommodating().implicit_fractional
     assert not Recovery(implicit_fractional=True).is_strict
+
+
+def test_the_campaign_names_the_discretisation_it_ran():
+    """--fractional reaches the campaign's law and its identity (a resumed folder cannot mix)."""
+    from ftc_pin.campaign.campaign import Campaign
+    from ftc_pin.campaign.source import RobotSource
+
+    src = RobotSource("paper")
+    made = {(acc, imp): Campaign.create(src, runs=1, accommodate=acc, implicit_fractional=imp)
+            for acc in (False, True) for imp in (None, False, True)}
+    assert [made[False, i].recovery().implicit_fractional for i in (None, False, True)] == \
+        [False, False, True]
+    assert [made[True, i].recovery().implicit_fractional for i in (None, False, True)] == \
+        [True, False, True]
+    assert made[True, None].recovery() == Recovery.accommodating()
+    assert made[False, False].fingerprint() == made[False, None].fingerprint()
+    assert made[False, True].fingerprint() != made[False, None].fingerprint()
+    assert made[True, False].fingerprint() != made[True, None].fingerprint()

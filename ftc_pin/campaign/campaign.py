@@ -121,6 +121,9 @@ class Campaign:
             (:meth:`~ftc_pin.control.recovery.Recovery.accommodating`; docs/recovery.md §7).
         diagnose: run the fault diagnoser (False: its per-step cost saved, the ``diag_*``
             columns empty; not with ``accommodate``).
+        implicit_fractional: FTBCESO's e2^β term implicit (True) or explicit (False); None:
+            as the mechanisms chosen have it (implicit when accommodating, explicit otherwise;
+            :attr:`~ftc_pin.control.recovery.Recovery.implicit_fractional`).
     """
 
     robot: RobotSource
@@ -136,6 +139,7 @@ class Campaign:
     mujoco: Any = None
     accommodate: bool = False
     diagnose: bool = True
+    implicit_fractional: bool | None = None
 
     def __post_init__(self):
         kinds = tuple(str(k).lower() for k in self.controllers)
@@ -168,7 +172,7 @@ class Campaign:
                gains: GainSet | None = None, spec: CampaignSpec | None = None,
                controllers: Sequence[str] = PAPER_CONTROLLERS, runs: int = 10, seed: int = 0,
                batch_size: int = 8, mujoco=None, accommodate: bool = False,
-               diagnose: bool = True) -> "Campaign":
+               diagnose: bool = True, implicit_fractional: bool | None = None) -> "Campaign":
         """A campaign on ``robot``; the default scenario and gains are the arm's.
 
         Defaults: for the paper's arm, :func:`~ftc_pin.sim.scenario.paper_scenario`
@@ -198,7 +202,9 @@ class Campaign:
         return cls(robot=robot, scenario=scenario, gains=gains, spec=spec,
                    controllers=tuple(controllers), runs=runs, seed=seed, batch_size=batch_size,
                    joint_names=tuple(model.joint_names), mujoco=mujoco,
-                   accommodate=bool(accommodate), diagnose=bool(diagnose))
+                   accommodate=bool(accommodate), diagnose=bool(diagnose),
+                   implicit_fractional=(None if implicit_fractional is None
+                                        else bool(implicit_fractional)))
 
     # ------------------------------------------------------------ samples
     def sample(self, sample_id: int) -> Sample:
@@ -376,7 +382,9 @@ class Campaign:
 
     def recovery(self) -> Recovery:
         """The mechanisms every controller of the campaign runs with (part of its identity)."""
-        return Recovery.accommodating() if self.accommodate else Recovery()
+        changes = ({} if self.implicit_fractional is None
+                   else {"implicit_fractional": self.implicit_fractional})
+        return Recovery.accommodating(**changes) if self.accommodate else Recovery(**changes)
 
     # ------------------------------------------------------------ identity
     def describe(self) -> dict:

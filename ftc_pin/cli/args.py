@@ -96,6 +96,20 @@ def add_common_options(parser, *, top: bool = False) -> None:
     parser.set_defaults(**{prefix + "verbose": 0, prefix + "quiet": 0})
 
 
+def add_fractional(parser) -> None:
+    """--fractional explicit|implicit: how FTBCESO's K21 e2^β term is discretised."""
+    parser.add_argument("--fractional", choices=["explicit", "implicit"], default=None,
+                        help="FTBCESO's K21 e2^beta term of (45) as printed (explicit: it "
+                             "chatters at the control rate) or as one implicit step (no "
+                             "chattering; docs/recovery.md §8); default explicit, implicit "
+                             "with --accommodate")
+
+
+def fractional_choice(args) -> bool | None:
+    """Recovery.implicit_fractional from --fractional (None: the mechanisms' own choice)."""
+    return None if args.fractional is None else args.fractional == "implicit"
+
+
 def add_force(parser, what: str = "outputs") -> None:
     """--force: replace what an earlier run wrote at --out."""
     parser.add_argument("--force", action="store_true",

@@ -13,12 +13,14 @@ from ftc_pin.campaign.source import RobotSource
 from ftc_pin.campaign.spec import CAMPAIGN_FAULT_KINDS, CampaignSpec
 from ftc_pin.campaign.table import summary_text
 from ftc_pin.cli.args import (
+    add_fractional,
     add_lock_and_ee,
     add_plant_arguments,
     bounded_int,
     check_run_memory,
     controller_list,
     finite_float,
+    fractional_choice,
     max_workers,
     mujoco_options_from_args,
     nonnegative_float,
@@ -152,7 +154,8 @@ def cmd_campaign(args) -> int:
                                runs=args.runs, seed=args.seed,
                                mujoco=mujoco_options_from_args(args),
                                batch_size=args.batch_size, accommodate=args.accommodate,
-                               diagnose=not args.no_diagnosis)
+                               diagnose=not args.no_diagnosis,
+                               implicit_fractional=fractional_choice(args))
     where = (f"Dask scheduler {args.scheduler}" if args.scheduler
              else f"{args.workers} local worker processes" if args.workers > 1
              else "this process")
@@ -226,6 +229,7 @@ def register(sub) -> None:
     p.add_argument("--accommodate", action="store_true",
                    help="every controller acts on the fault diagnoser's findings (scaled "
                         "effectiveness, lost joints out of the model; docs/recovery.md §7)")
+    add_fractional(p)
     p.add_argument("--no-diagnosis", action="store_true",
                    help="leave the fault diagnoser out (its per-step cost saved; the diag_* "
                         "columns stay empty); not with --accommodate")

@@ -8,10 +8,12 @@ import time
 from ftc_pin._outputs import OutputFolder
 from ftc_pin.cli.args import (
     add_force,
+    add_fractional,
     add_lock_and_ee,
     add_plant_arguments,
     check_run_memory,
     controller_list,
+    fractional_choice,
     nonnegative_float,
     note_unreached,
     plant_from_args,
@@ -97,13 +99,17 @@ def cmd_simulate(args) -> int:
               f"{', MuJoCo ' + args.mujoco_integrator if args.plant == 'mujoco' else ''}) vs "
               f"controller model {robot.name} ({robot.total_mass:.3f} kg)")
     start = time.perf_counter()
-    if args.strict and args.accommodate:
+    if args.strict and (args.accommodate or args.fractional == "implicit"):
         from ftc_pin.exceptions import UsageError
 
-        raise UsageError("--strict is the paper's law without any mechanism; drop --accommodate "
+        extra = "--accommodate" if args.accommodate else "--fractional implicit"
+        raise UsageError(f"--strict is the paper's law without any mechanism; drop {extra} "
                          "or --strict.")
+    implicit = fractional_choice(args)
+    changes = {} if implicit is None else {"implicit_fractional": implicit}
     recovery = (Recovery.strict() if args.strict
-                else Recovery.accommodating() if args.accommodate else None)
+                else Recovery.accommodating(**changes) if args.accommodate
+                else Recovery(**changes) if changes else None)
     run = run_arm(robot, controllers=kinds, scenario=scenario, gains=gains, plant=plant,
                   progress=None if args.quiet else Progress(), engine=args.engine,
                   recovery=recovery)
@@ -194,6 +200,7 @@ def register(sub) -> None:
     p.add_argument("--accommodate", action="store_true",
                    help="act on the fault diagnoser's findings: scale a lost effectiveness, take "
                         "a locked or floating joint out of the model (docs/recovery.md §7)")
+    add_fractional(p)
     p.add_argument("--engine", choices=["auto", "compiled", "python"], default="auto",
                    help="simulation loop: compiled where possible (default), or Python")
     p.set_defaults(func=cmd_simulate)
