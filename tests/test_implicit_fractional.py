@@ -11,7 +11,7 @@ import pytest
 from conftest import random_configuration
 
 import ftc_pin
-from ftc_pin.control.backstepping import (
+from ftc_pin.control.implicit_fractional import (
     implicit_fractional_sweeps,
     implicit_fractional_terms,
     implicit_power,

@@ -116,7 +116,7 @@ class Recovery:
             healthy joints are controlled with (the reduced model) and out of the ESO's reset
             trigger; back in when the diagnoser sees the fault clear (off by default).
         implicit_fractional: FTBCESO's K21 e2^β of (45) discretised implicitly over the control
-            period (:func:`~ftc_pin.control.backstepping.implicit_power`): the explicit term
+            period (:mod:`ftc_pin.control.implicit_fractional`): the explicit term
             chatters at the control rate, and a lock freezes the command at a random peak of
             it (off by default; on in :meth:`accommodating`; docs/recovery.md §8).
     """
