@@ -51,8 +51,8 @@ def implicit_power(e, c, beta, guess=-1.0):
         s = guess
     inv_b = 1.0 / beta
     for _ in range(50):
-        f = s ** inv_b + c * s - a
-        step = f / (inv_b * s ** (inv_b - 1.0) + c)
+        t = s ** (inv_b - 1.0)              # one power a step: s^(1/β) = s · t
+        step = (s * t + c * s - a) / (inv_b * t + c)
         s -= step
         if abs(step) <= 1e-14 * s:
             break
@@ -70,7 +70,8 @@ def _power_and_slope(s, inv_b):
     a = abs(s)
     if inv_b == 2.0:
         return s * a, 2.0 * a
-    return a ** inv_b * np.sign(s), inv_b * a ** (inv_b - 1.0)
+    t = a ** (inv_b - 1.0)                  # one power: |s|^(1/β) = |s| · t
+    return s * t, inv_b * t
 
 
 @njit(cache=True)
