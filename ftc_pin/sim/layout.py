@@ -109,3 +109,19 @@ def reset_observer(y, nq, nv):
     for j in range(nv):
         y[iv + nv + j] = y[iv + j]
         y[iv + 2 * nv + j] = 0.0
+
+
+@njit(cache=True)
+def reset_observer_joints(y, nq, nv, inside, dead):
+    """Re-initialise x̂2_i = v_i and x̂3_i = 0 of the joints outside the funnel and not dead.
+
+    With the diagnoser isolating the faulted joint, a funnel exit need not throw away every
+    joint's disturbance estimate (a wrist's steady payload compensation, say: zeroed, the wrist
+    sags, leaves its funnel and resets the ESO again — a cascade of four resets in 0.22 s on
+    the Panda after a 0.18 s float of joint 3). x̂1 is kept: it tracks q at 3ω throughout.
+    """
+    iv = 2 * nq
+    for i in range(nv):
+        if not (inside[i] or dead[i]):
+            y[iv + nv + i] = y[iv + i]
+            y[iv + 2 * nv + i] = 0.0

@@ -323,7 +323,8 @@ def controller_packs(controller: Controller, sampled_observer: bool
     nv = controller.model.nv
     s1, s2 = funnel.sigmas(nv)
     return (Switches(bool(recovery.saturate_command), bool(recovery.reset_diverged_observer),
-                     bool(recovery.reset_observer_on_exit), bool(sampled_observer)),
+                     bool(recovery.reset_observer_on_exit), bool(sampled_observer),
+                     bool(recovery.accommodate_lost_joint)),
             ObserverPack(observer.sigma1, observer.sigma2, observer.sigma3),
             FunnelPack(controller.funnel_kernel, funnel.initial_state(nv), s1, s2))
 

@@ -36,7 +36,14 @@ from ftc_pin.plant.actuators import actuate
 from ftc_pin.plant.disturbances import in_window, lumped_disturbance, net_torque
 from ftc_pin.sim.diagnosis import accommodate, decouple, diagnosis_step, remember_sent
 from ftc_pin.sim.integrators import combine_stages
-from ftc_pin.sim.layout import BAD_OBSERVER, BAD_TORQUE, OK, reset_observer, step_status
+from ftc_pin.sim.layout import (
+    BAD_OBSERVER,
+    BAD_TORQUE,
+    OK,
+    reset_observer,
+    reset_observer_joints,
+    step_status,
+)
 from ftc_pin.sim.model_kernels import (
     model_advance,
     model_difference,
@@ -66,12 +73,15 @@ class Switches(NamedTuple):
     ``sampled_observer``: the ESO sees the configuration measured at the step's start, held over
     the step (what a digital controller, and the step API, can do); otherwise it sees the plant's
     configuration at every Runge–Kutta stage (the continuous ESO of (19), as in Simulink).
+    ``reset_exited_joints_only``: a funnel exit re-initialises only the exiting joints' x̂2, x̂3
+    (the lost-joint accommodation, :func:`reset_observer_joints`); otherwise the whole ESO.
     """
 
     saturate_command: bool
     reset_diverged_observer: bool
     reset_observer_on_exit: bool
     sampled_observer: bool
+    reset_exited_joints_only: bool
 
 
 class ObserverPack(NamedTuple):
@@ -239,7 +249,10 @@ def _control(ctrl, dims, law, switches, funnel, t, dt, q_ref, v_ref, a_ref, y, M
         exited = exited or not (inside[i] or dead[i])
         lost = lost or dead[i]
     if switches.reset_observer_on_exit and exited:
-        reset_observer(y, nq, nv)
+        if switches.reset_exited_joints_only:
+            reset_observer_joints(y, nq, nv, inside, dead)
+        else:
+            reset_observer(y, nq, nv)
         reset = True
     if lost:
         decouple(dead, M, C, Ml, Cl)
