@@ -193,6 +193,45 @@ def test_accommodating_a_lost_elbow_keeps_the_shoulder(arm, heavy):
     assert shoulder("ftbceso", Recovery(accommodate_lost_joint=True)) <= bc
 
 
+def test_an_exit_resets_only_the_exiting_joints_observer():
+    """reset_observer_joints: x̂2_i = v_i, x̂3_i = 0 for the joints outside the funnel and not
+    dead; every other entry of the state (q, x̂1, v, the other joints' x̂2, x̂3) unchanged."""
+    from ftc_pin.sim.layout import reset_observer_joints
+
+    nq = nv = 4
+    y = np.arange(2 * nq + 3 * nv, dtype=float) + 1.0
+    before = y.copy()
+    inside = np.array([True, False, False, True])
+    dead = np.array([False, False, True, False])
+    reset_observer_joints(y, nq, nv, inside, dead)
+    iv = 2 * nq
+    expected = before.copy()
+    expected[iv + nv + 1] = before[iv + 1]            # x̂2 of joint 1 = v1
+    expected[iv + 2 * nv + 1] = 0.0                   # x̂3 of joint 1
+    np.testing.assert_array_equal(y, expected)
+
+
+def test_a_float_on_the_panda_does_not_throw_away_the_wrist_payload_estimate():
+    """Panda, seed-0 sample 15 (joint 3 floats for 0.18 s at 15.3 s, 3 kg payload): with the
+    lost-joint accommodation resetting the whole ESO at each exit, FTBCESO's wrist lost its
+    payload compensation, sagged, left its funnel and reset it again (ISE 15.6 against BC's
+    8.5); resetting only the exiting joints keeps it below BC's."""
+    from ftc_pin.campaign import Campaign
+
+    campaign = Campaign.create(RobotSource("example", "panda"), runs=200, seed=0)
+    sample = campaign.sample(15)
+    robot = campaign.robot.load()
+    sc, plant = campaign.scenario_for(sample, robot), campaign.robot.plant(sample.payload_kg, None)
+
+    def ise(kind):
+        result = simulate(campaign.gains.controller(kind, robot,
+                                                    recovery=Recovery.accommodating()),
+                          sc, plant, on_divergence="record")
+        return float(np.sum(result.e[result.t >= sc.metrics_window[0]] ** 2))
+
+    assert ise("ftbceso") < 0.5 * ise("bc")
+
+
 def test_accommodating_a_compounded_loss_of_effectiveness(arm, heavy):
     """The paper scenario's own faults (α = 0.6 from 15 s, ũ = 5 N·m from 20 s, both joints) on
     top of α = 0.21 on the elbow from 12 s (0.13 in all), 1 kg payload: FTBCESO oscillates at

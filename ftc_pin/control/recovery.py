@@ -114,7 +114,8 @@ class Recovery:
             torque expected to arrive (off by default: docs/recovery.md §7).
         accommodate_lost_joint: a joint found locked or floating is taken out of the model the
             healthy joints are controlled with (the reduced model) and out of the ESO's reset
-            trigger; back in when the diagnoser sees the fault clear (off by default).
+            trigger, and a funnel exit re-initialises only the exiting joints' ESO states; back
+            in when the diagnoser sees the fault clear (off by default).
         implicit_fractional: FTBCESO's K21 e2^β of (45) discretised implicitly over the control
             period (:mod:`ftc_pin.control.implicit_fractional`): the explicit term
             chatters at the control rate, and a lock freezes the command at a random peak of
