@@ -194,28 +194,33 @@ def test_accommodating_a_lost_elbow_keeps_the_shoulder(arm, heavy):
 
 
 def test_an_exit_resets_only_the_exiting_joints_observer():
-    """reset_observer_joints: x̂2_i = v_i, x̂3_i = 0 for the joints outside the funnel and not
-    dead; every other entry of the state (q, x̂1, v, the other joints' x̂2, x̂3) unchanged."""
+    """reset_observer_joints: in torque space (Δd̂ = −M x̂3) the exiting joint's entry is zeroed
+    and the others' are kept; x̂2 of the exiting joint is v; q, x̂1, v, the other x̂2 unchanged."""
     from ftc_pin.sim.layout import reset_observer_joints
 
     nq = nv = 4
-    y = np.arange(2 * nq + 3 * nv, dtype=float) + 1.0
+    rng = np.random.default_rng(5)
+    A = rng.normal(size=(nv, nv))
+    M = A @ A.T + nv * np.eye(nv)
+    y = rng.normal(size=2 * nq + 3 * nv)
     before = y.copy()
     inside = np.array([True, False, False, True])
     dead = np.array([False, False, True, False])
-    reset_observer_joints(y, nq, nv, inside, dead)
-    iv = 2 * nq
-    expected = before.copy()
+    reset_observer_joints(y, nq, nv, inside, dead, M)
+    iv, ix3 = 2 * nq, 2 * nq + 2 * nv
+    torque_before, torque_after = -M @ before[ix3:], -M @ y[ix3:]
+    np.testing.assert_allclose(torque_after[[0, 2, 3]], torque_before[[0, 2, 3]], rtol=1e-12)
+    assert abs(torque_after[1]) < 1e-12 * np.abs(torque_before).max()
+    expected = before[:ix3].copy()
     expected[iv + nv + 1] = before[iv + 1]            # x̂2 of joint 1 = v1
-    expected[iv + 2 * nv + 1] = 0.0                   # x̂3 of joint 1
-    np.testing.assert_array_equal(y, expected)
+    np.testing.assert_array_equal(y[:ix3], expected)
 
 
 def test_a_float_on_the_panda_does_not_throw_away_the_wrist_payload_estimate():
     """Panda, seed-0 sample 15 (joint 3 floats for 0.18 s at 15.3 s, 3 kg payload): with the
-    lost-joint accommodation resetting the whole ESO at each exit, FTBCESO's wrist lost its
-    payload compensation, sagged, left its funnel and reset it again (ISE 15.6 against BC's
-    8.5); resetting only the exiting joints keeps it below BC's."""
+    lost-joint accommodation resetting the whole ESO at each exit while joint 3 is out,
+    FTBCESO's wrist lost its payload compensation, sagged, left its funnel and reset it again
+    (ISE 15.6 against BC's 8.5); taking only the exiting joints out keeps it below BC's."""
     from ftc_pin.campaign import Campaign
 
     campaign = Campaign.create(RobotSource("example", "panda"), runs=200, seed=0)

@@ -112,16 +112,57 @@ def reset_observer(y, nq, nv):
 
 
 @njit(cache=True)
-def reset_observer_joints(y, nq, nv, inside, dead):
-    """Re-initialise x̂2_i = v_i and x̂3_i = 0 of the joints outside the funnel and not dead.
+def reset_observer_joints(y, nq, nv, inside, dead, M):
+    """Take the joints outside the funnel (and not dead) out of the ESO's estimate, in torque space.
 
-    With the diagnoser isolating the faulted joint, a funnel exit need not throw away every
-    joint's disturbance estimate (a wrist's steady payload compensation, say: zeroed, the wrist
-    sags, leaves its funnel and resets the ESO again — a cascade of four resets in 0.22 s on
-    the Panda after a 0.18 s float of joint 3). x̂1 is kept: it tracks q at 3ω throughout.
+    The ESO's x̂3 = −M⁻¹ Δd̂ (18) is an acceleration: a fault torque on joint i shows in every
+    joint's x̂3 through column i of M⁻¹. The reset therefore works on the torque estimate
+    Δd̂ = −M x̂3: the exiting joints' entries are zeroed, the others' kept (a wrist's steady
+    payload compensation, say), and x̂3 ← −M⁻¹ Δd̂' (Cholesky of M); x̂2_i ← v_i for the
+    exiting joints. Resetting the whole ESO at a healthy joint's exit zeroed a Panda wrist's
+    payload compensation after a 0.18 s float of joint 3: the wrist sagged, left its funnel and
+    reset the ESO again, four resets in 0.22 s. Used only while a joint is out of the model (a
+    lock or float isolated): after a hard-over or a loss of effectiveness the transient of the
+    faulted joint's estimate spreads to its neighbours' entries too, and the whole reset was
+    better on the paper's strongly coupled arm (per-joint resets there: 93.5 % of the campaign's
+    samples within 1.1 × BC's ISE against 95.5 %). x̂1 is kept: it tracks q at 3ω throughout.
     """
     iv = 2 * nq
+    ix3 = iv + 2 * nv
+    any_out = False
     for i in range(nv):
+        any_out = any_out or not (inside[i] or dead[i])
+    if not any_out:
+        return
+    d = np.empty(nv)               # Δd̂' = −M x̂3 with the exiting joints' entries zeroed
+    for i in range(nv):
+        acc = 0.0
+        if inside[i] or dead[i]:
+            for j in range(nv):
+                acc -= M[i, j] * y[ix3 + j]
+        d[i] = acc
+    L = np.zeros((nv, nv))         # M = L Lᵀ
+    for j in range(nv):
+        s = M[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        L[j, j] = np.sqrt(s)
+        for i in range(j + 1, nv):
+            s = M[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            L[i, j] = s / L[j, j]
+    for i in range(nv):            # forward: L w = Δd̂'
+        s = d[i]
+        for k in range(i):
+            s -= L[i, k] * d[k]
+        d[i] = s / L[i, i]
+    for i in range(nv - 1, -1, -1):  # backward: Lᵀ x = w, x̂3 = −x
+        s = d[i]
+        for k in range(i + 1, nv):
+            s -= L[k, i] * d[k]
+        d[i] = s / L[i, i]
+    for i in range(nv):
+        y[ix3 + i] = -d[i]
         if not (inside[i] or dead[i]):
             y[iv + nv + i] = y[iv + i]
-            y[iv + 2 * nv + i] = 0.0

@@ -73,8 +73,9 @@ class Switches(NamedTuple):
     ``sampled_observer``: the ESO sees the configuration measured at the step's start, held over
     the step (what a digital controller, and the step API, can do); otherwise it sees the plant's
     configuration at every Runge–Kutta stage (the continuous ESO of (19), as in Simulink).
-    ``reset_exited_joints_only``: a funnel exit re-initialises only the exiting joints' x̂2, x̂3
-    (the lost-joint accommodation, :func:`reset_observer_joints`); otherwise the whole ESO.
+    ``reset_exited_joints_only``: while a joint is out of the law's model (the lost-joint
+    accommodation), a funnel exit takes only the exiting joints out of the ESO's estimate, in
+    torque space (:func:`reset_observer_joints`); otherwise the whole ESO is re-initialised.
     """
 
     saturate_command: bool
@@ -249,8 +250,8 @@ def _control(ctrl, dims, law, switches, funnel, t, dt, q_ref, v_ref, a_ref, y, M
         exited = exited or not (inside[i] or dead[i])
         lost = lost or dead[i]
     if switches.reset_observer_on_exit and exited:
-        if switches.reset_exited_joints_only:
-            reset_observer_joints(y, nq, nv, inside, dead)
+        if switches.reset_exited_joints_only and lost:
+            reset_observer_joints(y, nq, nv, inside, dead, M)
         else:
             reset_observer(y, nq, nv)
         reset = True
