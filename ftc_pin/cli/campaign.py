@@ -228,7 +228,8 @@ def register(sub) -> None:
     p.add_argument("--parquet", action="store_true", help="also write runs.parquet (pyarrow)")
     p.add_argument("--accommodate", action="store_true",
                    help="every controller acts on the fault diagnoser's findings (scaled "
-                        "effectiveness, lost joints out of the model; docs/recovery.md §7)")
+                        "effectiveness, lost joints out of the model; docs/recovery.md §7); "
+                        "FTBCESO's fractional term implicit (§8)")
     add_fractional(p)
     p.add_argument("--no-diagnosis", action="store_true",
                    help="leave the fault diagnoser out (its per-step cost saved; the diag_* "

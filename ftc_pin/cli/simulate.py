@@ -199,7 +199,8 @@ def register(sub) -> None:
                    help="the paper's literal law: no fault-recovery mechanism (docs/recovery.md)")
     p.add_argument("--accommodate", action="store_true",
                    help="act on the fault diagnoser's findings: scale a lost effectiveness, take "
-                        "a locked or floating joint out of the model (docs/recovery.md §7)")
+                        "a locked or floating joint out of the model (docs/recovery.md §7); "
+                        "FTBCESO's fractional term implicit (§8)")
     add_fractional(p)
     p.add_argument("--engine", choices=["auto", "compiled", "python"], default="auto",
                    help="simulation loop: compiled where possible (default), or Python")
