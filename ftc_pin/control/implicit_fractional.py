@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from ftc_pin._numba import njit
+from ftc_pin._small_linalg import lu_solve_in_place
 
 
 @njit(cache=True)
@@ -105,6 +106,10 @@ def implicit_fractional_terms(e2, M, k21, beta, dt):
     inv_b = 1.0 / beta
     s = np.empty(n)
     for i in range(n):
+        if not np.isfinite(e2[i]):   # a diverged step: nothing to solve, the command is not
+            s[:] = np.nan            # finite either and the run ends there as a divergence
+            return s
+    for i in range(n):
         if inv_b == 2.0:        # the decoupled solution, in closed form
             s[i] = implicit_power(e2[i], dt * k21[i] / M[i, i], beta)
         else:                   # its upper bound: one power, Newton does the rest
@@ -127,27 +132,7 @@ def implicit_fractional_terms(e2, M, k21, beta, dt):
                 A[i, j] = M[i, j] * slope[j]
             A[i, i] += dt * k21[i]
             g[i] = acc
-        for c in range(n):          # Gaussian elimination, partial pivoting
-            p = c
-            for r in range(c + 1, n):
-                if abs(A[r, c]) > abs(A[p, c]):
-                    p = r
-            if p != c:
-                for j in range(n):
-                    A[c, j], A[p, j] = A[p, j], A[c, j]
-                g[c], g[p] = g[p], g[c]
-            for r in range(c + 1, n):
-                f = A[r, c] / A[c, c]
-                for j in range(c, n):
-                    A[r, j] -= f * A[c, j]
-                g[r] -= f * g[c]
-        moved = 0.0
-        for c in range(n - 1, -1, -1):
-            acc = g[c]
-            for j in range(c + 1, n):
-                acc -= A[c, j] * g[j]
-            g[c] = acc / A[c, c]
-            moved = max(moved, abs(g[c]))
+        moved = lu_solve_in_place(A, g)  # the Newton step
         for i in range(n):
             s[i] -= g[i]
         if moved <= 1e-12 * scale:

@@ -14,6 +14,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ftc_pin._numba import njit
+from ftc_pin._small_linalg import cholesky_solve_in_place
 
 #: Status codes of a step (:func:`step_status` and the compiled loop).
 OK, BAD_TORQUE, BAD_STATE, TOO_FAST, BAD_OBSERVER = 0, 1, 2, 3, 4
@@ -141,27 +142,7 @@ def reset_observer_joints(y, nq, nv, inside, dead, M):
             for j in range(nv):
                 acc -= M[i, j] * y[ix3 + j]
         d[i] = acc
-    L = np.zeros((nv, nv))         # M = L Lᵀ
-    for j in range(nv):
-        s = M[j, j]
-        for k in range(j):
-            s -= L[j, k] * L[j, k]
-        L[j, j] = np.sqrt(s)
-        for i in range(j + 1, nv):
-            s = M[i, j]
-            for k in range(j):
-                s -= L[i, k] * L[j, k]
-            L[i, j] = s / L[j, j]
-    for i in range(nv):            # forward: L w = Δd̂'
-        s = d[i]
-        for k in range(i):
-            s -= L[i, k] * d[k]
-        d[i] = s / L[i, i]
-    for i in range(nv - 1, -1, -1):  # backward: Lᵀ x = w, x̂3 = −x
-        s = d[i]
-        for k in range(i + 1, nv):
-            s -= L[k, i] * d[k]
-        d[i] = s / L[i, i]
+    cholesky_solve_in_place(M, d)  # x = M⁻¹ Δd̂', x̂3 = −x
     for i in range(nv):
         y[ix3 + i] = -d[i]
         if not (inside[i] or dead[i]):
