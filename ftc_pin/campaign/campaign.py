@@ -65,7 +65,7 @@ from ftc_pin.control.backstepping import PAPER_CONTROLLERS
 from ftc_pin.control.gains import GainSet
 from ftc_pin.control.recovery import Recovery
 from ftc_pin.control.registry import controller_names, import_laws, law_modules
-from ftc_pin.exceptions import InvalidParameter, ResourceLimit
+from ftc_pin.exceptions import InvalidParameter, InvalidType, ResourceLimit
 from ftc_pin.plant.disturbances import ExternalForce
 from ftc_pin.sim.diagnosis import DiagnosisSettings
 from ftc_pin.sim.diagnosis_events import diagnosis_score
@@ -160,6 +160,9 @@ class Campaign:
             raise InvalidParameter(f"batch_size must be >= 1, got {self.batch_size!r}.")
         if int(self.seed) < 0:
             raise InvalidParameter(f"seed must be >= 0, got {self.seed!r}.")
+        if self.implicit_fractional is not None and not isinstance(self.implicit_fractional, bool):
+            raise InvalidType(f"implicit_fractional must be True, False or None, got "
+                              f"{self.implicit_fractional!r}.")
         if self.accommodate and not self.diagnose:
             raise InvalidParameter("accommodation acts on the diagnoser's findings: give "
                                    "accommodate or diagnose=False, not both.")
@@ -203,8 +206,7 @@ class Campaign:
                    controllers=tuple(controllers), runs=runs, seed=seed, batch_size=batch_size,
                    joint_names=tuple(model.joint_names), mujoco=mujoco,
                    accommodate=bool(accommodate), diagnose=bool(diagnose),
-                   implicit_fractional=(None if implicit_fractional is None
-                                        else bool(implicit_fractional)))
+                   implicit_fractional=implicit_fractional)
 
     # ------------------------------------------------------------ samples
     def sample(self, sample_id: int) -> Sample:
@@ -382,9 +384,8 @@ class Campaign:
 
     def recovery(self) -> Recovery:
         """The mechanisms every controller of the campaign runs with (part of its identity)."""
-        changes = ({} if self.implicit_fractional is None
-                   else {"implicit_fractional": self.implicit_fractional})
-        return Recovery.accommodating(**changes) if self.accommodate else Recovery(**changes)
+        return Recovery.chosen(accommodate=self.accommodate,
+                               implicit_fractional=self.implicit_fractional)
 
     # ------------------------------------------------------------ identity
     def describe(self) -> dict:

@@ -105,11 +105,8 @@ def cmd_simulate(args) -> int:
         extra = "--accommodate" if args.accommodate else "--fractional implicit"
         raise UsageError(f"--strict is the paper's law without any mechanism; drop {extra} "
                          "or --strict.")
-    implicit = fractional_choice(args)
-    changes = {} if implicit is None else {"implicit_fractional": implicit}
-    recovery = (Recovery.strict() if args.strict
-                else Recovery.accommodating(**changes) if args.accommodate
-                else Recovery(**changes) if changes else None)
+    recovery = Recovery.chosen(strict=args.strict, accommodate=args.accommodate,
+                               implicit_fractional=fractional_choice(args))
     run = run_arm(robot, controllers=kinds, scenario=scenario, gains=gains, plant=plant,
                   progress=None if args.quiet else Progress(), engine=args.engine,
                   recovery=recovery)

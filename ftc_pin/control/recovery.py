@@ -167,6 +167,26 @@ class Recovery:
         return cls(**{"accommodate_effectiveness": True, "accommodate_lost_joint": True,
                       "implicit_fractional": True, **changes})
 
+    @classmethod
+    def chosen(cls, *, strict: bool = False, accommodate: bool = False,
+               implicit_fractional: bool | None = None) -> "Recovery":
+        """The mechanisms named by a command's switches: --strict, --accommodate, --fractional.
+
+        The paper's law, the accommodating law or the default law, with the fractional term's
+        discretisation as given (None: that law's own).
+
+        Raises:
+            InvalidParameter: ``strict`` with accommodation or the implicit term.
+        """
+        if strict:
+            if accommodate or implicit_fractional:
+                raise InvalidParameter("the paper's law (strict) has no mechanism: not with "
+                                       "accommodation or the implicit fractional term.")
+            return cls.strict()
+        changes = {} if implicit_fractional is None else {"implicit_fractional":
+                                                          implicit_fractional}
+        return cls.accommodating(**changes) if accommodate else cls(**changes)
+
     @property
     def is_strict(self) -> bool:
         """True when every mechanism is off."""
