@@ -16,9 +16,7 @@ import statistics
 import time
 
 import ftc_pin
-from ftc_pin.model.intake import load_arm
-from ftc_pin.presets.arms import default_gains, default_scenario
-from ftc_pin.presets.paper import PAPER_GAINS, paper_robot
+from ftc_pin.presets.setting import arm_setting
 from ftc_pin.sim.diagnosis import DiagnosisSettings
 
 
@@ -31,14 +29,8 @@ def main(argv=None) -> None:
     off = DiagnosisSettings(enabled=False)
     print(f"{'arm':8s}{'on [s]':>9s}{'off [s]':>9s}{'paired on/off':>15s}")
     for arm in args.arms:
-        if arm == "paper":
-            robot = paper_robot()
-            scenario = ftc_pin.paper_scenario(duration=args.duration)
-            controller = PAPER_GAINS.controller("ftbceso", robot)
-        else:
-            robot = load_arm(robot=arm)
-            scenario = default_scenario(robot, duration=args.duration)
-            controller = default_gains(robot, scenario).controller("ftbceso", robot)
+        robot, scenario, gains = arm_setting(arm, duration=args.duration)
+        controller = gains.controller("ftbceso", robot)
         for settings in (None, off):                                   # warm-up (compilation)
             ftc_pin.simulate(controller, scenario, **({} if settings is None else
                                                       {"diagnosis": settings}))

@@ -20,9 +20,7 @@ import numpy as np
 
 import ftc_pin
 from ftc_pin.control.recovery import Recovery
-from ftc_pin.model.intake import load_arm
-from ftc_pin.presets.arms import default_gains, default_scenario
-from ftc_pin.presets.paper import PAPER_GAINS, paper_robot
+from ftc_pin.presets.setting import arm_setting
 
 
 def main(argv=None) -> None:
@@ -34,13 +32,7 @@ def main(argv=None) -> None:
     print(f"{'arm':8s}{'implicit [s]':>13s}{'explicit [s]':>13s}{'paired ratio':>14s}"
           f"{'TV implicit':>13s}{'TV explicit':>13s}  [N·m]")
     for arm in args.arms:
-        if arm == "paper":
-            robot, scenario = paper_robot(), ftc_pin.paper_scenario(duration=args.duration)
-            gains = PAPER_GAINS
-        else:
-            robot = load_arm(robot=arm)
-            scenario = default_scenario(robot, duration=args.duration)
-            gains = default_gains(robot, scenario)
+        robot, scenario, gains = arm_setting(arm, duration=args.duration)
         laws = {flag: gains.controller("ftbceso", robot,
                                        recovery=Recovery(implicit_fractional=flag))
                 for flag in (True, False)}

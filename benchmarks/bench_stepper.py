@@ -16,18 +16,13 @@ import time
 import numpy as np
 
 import ftc_pin
-from ftc_pin.model.intake import load_arm
-from ftc_pin.presets.arms import default_gains, default_scenario
+from ftc_pin.presets.setting import arm_setting
 from ftc_pin.sim.stepper import ControllerStepper
 
 
 def arm(name):
-    if name == "paper":
-        robot = ftc_pin.RobotModel.from_urdf(ftc_pin.two_link_urdf(), load_visuals=False)
-        return robot, ftc_pin.paper_scenario(), ftc_pin.PAPER_GAINS
-    robot = load_arm(None, name)
-    scenario = default_scenario(robot)
-    return robot, scenario, default_gains(robot, scenario)
+    """The arm's default setting: (robot, scenario, gains)."""
+    return arm_setting(name)
 
 
 def main():
