@@ -23,7 +23,8 @@ from ftc_pin.plant.actuators import (
     LossOfEffectiveness,
 )
 from ftc_pin.presets.paper import PAPER_GAINS
-from ftc_pin.sim.diagnosis import DiagnosisSettings, decouple
+from ftc_pin.sim.accommodation import decouple
+from ftc_pin.sim.diagnosis import DiagnosisSettings
 from ftc_pin.sim.diagnosis_events import accepted_kinds, diagnosis_score
 from ftc_pin.sim.scenario import paper_scenario
 from ftc_pin.sim.simulator import simulate

@@ -91,8 +91,9 @@ effectiveness is re-fitted as both).
 it, docs/recovery.md §7): a joint classified loss of effectiveness or bias gets
 u = clip((u_law − ũ̂)/α̂, ±u_m) and the ESO is driven by the torque expected to arrive,
 α̂ sat(u) + ũ̂; a joint classified lock-in-place or float is *dead*: its coupling rows and
-columns of M and C are taken out of the model the law uses (:func:`decouple`), and its funnel
-exits no longer re-initialise the ESO.
+columns of M and C are taken out of the model the law uses
+(:func:`~ftc_pin.sim.accommodation.decouple`), and its funnel exits no longer re-initialise
+the ESO.
 """
 
 from __future__ import annotations
@@ -116,6 +117,8 @@ _R, _I, _P0, _BETA, _UPREV, _UBAR, _PHIBAR, _TA, _TB, _PAA, _PAB, _PBB, _KIND, _
     _CLEAR, _COUNT, _SWITCH, _VBAR, _PHI, _RPREV, _TAC, _TBC, _JPX, _JPY, _JPZ, _SA, _SB, _SX, \
     _UPRE, _TDEC = range(30)
 ROWS = 30
+#: the rows the accommodation reads (:mod:`ftc_pin.sim.accommodation`): the kind code, α̂ − 1, ũ̂
+ROW_KIND, ROW_ALPHA, ROW_BIAS = _KIND, _TA, _TB
 #: the fault fit's prior standard deviation of α − 1 (dimensionless) and of ũ as a fraction of
 #: u_m; the deviation's noise is σ = ``fit_noise`` u_m. Every scale is the joint's own u_m, so
 #: a wrist of 28 N·m is fitted as a shoulder of 150 N·m is (scale-free)
@@ -588,64 +591,12 @@ def diagnosis_step(p, st, sc, gravity, jac, work, dead, k, t, dt, v, M, C, G, fo
 
 
 @njit(cache=True)
-def accommodate(p, st, u, limits, u_obs):
-    """The accommodated command (in place) and the torque the ESO is driven with (u_obs).
-
-    A joint classified loss of effectiveness or bias (``accommodate_effectiveness``):
-    u ← clip((u − ũ̂)/α̂, ±u_m) with α̂ clipped to [α_min, 1], u_obs = α̂ u + ũ̂ (the torque
-    expected to arrive). A joint classified lock-in-place or float (``accommodate_lost``): u
-    unchanged (it still probes the actuator), u_obs = max(α̂, 0) sat(u) + ũ̂ — what the joint
-    does deliver (the held torque, or nothing), so that the ESO's nominal model predicts the
-    dead joint's real motion and books no phantom disturbance on its neighbours through M⁻¹.
-    Otherwise u_obs = u.
-    """
-    for i in range(u.shape[0]):
-        kind = st[_KIND, i]
-        a = 1.0 + st[_TA, i]
-        b = st[_TB, i]
-        if p.accommodate_effectiveness and (kind == LOE or kind == BIAS):
-            a = a if a > p.min_alpha else p.min_alpha
-            a = a if a < 1.0 else 1.0
-            x = (u[i] - b) / a
-            x = min(max(x, -limits[i]), limits[i])
-            u[i] = x
-            u_obs[i] = a * x + b
-        elif p.accommodate_lost and (kind == LOCK or kind == FLOAT):
-            a = a if a > 0.0 else 0.0
-            u_obs[i] = a * min(max(u[i], -limits[i]), limits[i]) + b
-        else:
-            u_obs[i] = u[i]
-
-
-@njit(cache=True)
 def remember_sent(st, u, limits):
     """Keep sat(u_k), the command held over the coming step, for the next residual update."""
     for i in range(u.shape[0]):
         st[_UPREV, i] = min(max(u[i], -limits[i]), limits[i])
 
 
-@njit(cache=True)
-def decouple(dead, M, C, Ml, Cl):
-    """Ml, Cl = M, C with the dead joints' coupling rows and columns zeroed (the reduced model).
-
-    For a joint locked at q_d (q̇_d = q̈_d = 0) the healthy joints' dynamics are
-    M_hh(q) q̈_h + C_hh(q, q̇) q̇_h + G_h(q) = τ_h: Pinocchio's ``buildReducedModel`` at the lock
-    angle gives exactly these sub-blocks (tests/test_diagnosis.py checks it). The law's rows of a
-    healthy joint then hold no M_hd α̇1_d, C_hd α1_d or λd M_hd e2_d — no compensation of a
-    joint that cannot move. The dead joint keeps its own diagonal entry (its command still
-    probes the actuator, so the diagnoser sees it recover).
-    """
-    n = M.shape[0]
-    for i in range(n):
-        for j in range(n):
-            if i != j and (dead[i] or dead[j]):
-                Ml[i, j] = 0.0
-                Cl[i, j] = 0.0
-            else:
-                Ml[i, j] = M[i, j]
-                Cl[i, j] = C[i, j]
-
-
 __all__ = ["DEFAULT_DIAGNOSIS", "DiagnosisPack", "DiagnosisParams", "DiagnosisSettings",
-           "KIND_NAMES", "accommodate", "decide_kind", "deconvolve", "decouple", "diagnosis_pack",
-           "diagnosis_step", "known_part", "remember_sent"]
+           "KIND_NAMES", "ROW_ALPHA", "ROW_BIAS", "ROW_KIND", "decide_kind", "deconvolve",
+           "diagnosis_pack", "diagnosis_step", "known_part", "remember_sent"]

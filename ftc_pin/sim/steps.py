@@ -34,7 +34,8 @@ from ftc_pin.control.observer import stack_derivative as observer_stack
 from ftc_pin.control.port import LAW_U, LAW_Z, apply_law, command
 from ftc_pin.plant.actuators import actuate
 from ftc_pin.plant.disturbances import in_window, lumped_disturbance, net_torque
-from ftc_pin.sim.diagnosis import accommodate, decouple, diagnosis_step, remember_sent
+from ftc_pin.sim.accommodation import accommodate, decouple
+from ftc_pin.sim.diagnosis import diagnosis_step, remember_sent
 from ftc_pin.sim.integrators import combine_stages
 from ftc_pin.sim.layout import (
     BAD_OBSERVER,
@@ -229,7 +230,7 @@ def _control(ctrl, dims, law, switches, funnel, t, dt, q_ref, v_ref, a_ref, y, M
     Shared by :func:`run_steps` and :func:`controller_step` (the step API). Writes M, C, G,
     e1, μ (3, nv), the law's out (2, nv) and ``inside``; returns (funnel events, ESO reset).
     ``dead`` (nv,) bool: joints the diagnoser took out of the law's model (accommodation,
-    :func:`~ftc_pin.sim.diagnosis.decouple` into the scratch Ml, Cl); their funnel exits do not
+    :func:`~ftc_pin.sim.accommodation.decouple` into the scratch Ml, Cl); their funnel exits do not
     re-initialise the ESO. All False: the law sees M, C themselves.
     """
     nq, nv = dims.nq, dims.nv
