@@ -28,6 +28,8 @@ from ftc_pin.sim.simulator import simulate
 TRAJECTORY_KEYS = ("q", "v", "u", "tau", "x_hat", "e", "z", "disturbance",
                    "disturbance_estimate", "outside")
 
+pytestmark = pytest.mark.parity  # the engine-parity tests (run twice in CI: docs/design.md §4.1)
+
 
 @pytest.fixture(scope="module")
 def two_link():
@@ -71,6 +73,7 @@ def test_native_two_link_is_bit_identical(two_link):
                               two_link.fast_forward_dynamics(q, v, tau))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["bc", "bceso", "ftbceso"])
 def test_paper_run_is_bit_identical_in_both_engines(kind, two_link):
     """The 30 s paper scenario (faults, saturation, friction, force): the engines agree exactly."""

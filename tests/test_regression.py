@@ -14,6 +14,8 @@ import make_regression  # noqa: E402
 
 from ftc_pin.control.recovery import Recovery  # noqa: E402
 
+pytestmark = pytest.mark.parity  # the engine-parity tests (run twice in CI: docs/design.md §4.1)
+
 
 @pytest.fixture(scope="module")
 def saved():

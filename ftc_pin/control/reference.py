@@ -11,11 +11,13 @@ configuration: q_d(t) = centre ⊕ δ(t), so continuous joints (nq ≠ nv) work.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
+from ftc_pin._numba import njit
 from ftc_pin._validation import broadcast, numeric_array, per_joint
 from ftc_pin.exceptions import InvalidParameter
 
@@ -115,13 +117,29 @@ class SinusoidReference:
     def sample(self, t: float, nv: int) -> ReferenceSample:
         """δ, ẋd, ẍd at time t, each shape (nv,)."""
         A, w, phi, b = self.arrays(nv)
-        arg = w * t + phi
-        s, c = np.sin(arg), np.cos(arg)
+        s, c = libm_sin_cos(np.asarray(w * t + phi, dtype=float))
         return ReferenceSample(A * s + b, A * w * c, -A * w * w * s)
 
     def sample_many(self, t: np.ndarray, nv: int) -> ReferenceSample:
         """Vectorised :meth:`sample`: arrays of shape (len(t), nv)."""
         A, w, phi, b = self.arrays(nv)
-        arg = np.asarray(t, dtype=float)[:, None] * w + phi
-        s, c = np.sin(arg), np.cos(arg)
+        s, c = libm_sin_cos(np.asarray(t, dtype=float)[:, None] * w + phi)
         return ReferenceSample(A * s + b, A * w * c, -A * w * w * s)
+
+
+@njit(cache=True)
+def libm_sin_cos(arg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(sin, cos) of every entry of ``arg``, each the C library's, shape of ``arg``.
+
+    numpy's float64 ``sin``/``cos`` dispatch on the CPU (an AVX-512 kernel may differ from libm
+    in the last ulp); the C library's are the same on every x86-64 with FMA, so a tabulated
+    reference, and every trajectory that tracks it, is bit-identical across such CPUs
+    (docs/design.md, "One floating-point path").
+    """
+    flat = arg.ravel()
+    s = np.empty(flat.size)
+    c = np.empty(flat.size)
+    for i in range(flat.size):
+        s[i] = math.sin(flat[i])
+        c[i] = math.cos(flat[i])
+    return s.reshape(arg.shape), c.reshape(arg.shape)

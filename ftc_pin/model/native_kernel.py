@@ -57,7 +57,7 @@ logger = logging.getLogger(__name__)
 
 #: The CMake target of the wheel whose usage requirements the shim is compiled with.
 _TARGET = "pinocchio::pinocchio_default"
-_FLAGS = ("-O2", "-std=c++17", "-shared", "-fPIC", "-fvisibility=hidden",
+_FLAGS = ("-O2", "-ffp-contract=off", "-std=c++17", "-shared", "-fPIC", "-fvisibility=hidden",
           "-fvisibility-inlines-hidden")
 _LIBRARIES = ("pinocchio_default", "boost_serialization")
 _PROPERTY = re.compile(r'^\s*(INTERFACE_\w+)\s+"([^"]*)"', re.M)
@@ -229,7 +229,9 @@ def _compile(compiler: str, source: bytes, target: Path, prefix: Path, eigen: Pa
         cmd = _build_command(compiler, src, out, prefix, eigen)
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:
-            tail = "\n".join(proc.stderr.strip().splitlines()[-15:])
+            lines = proc.stderr.strip().splitlines()
+            errors = [line for line in lines if ": error:" in line or ": fatal error:" in line]
+            tail = "\n".join(errors[:10] or lines[-15:])   # the errors, not the warnings after them
             raise NativeKernelUnavailable(
                 f"compiling the Pinocchio kernel failed (exit {proc.returncode}):\n{tail}\n"
                 f"command: {' '.join(cmd)}\nRun with engine='python' meanwhile.")

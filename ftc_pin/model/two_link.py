@@ -223,8 +223,8 @@ class TwoLinkPointMass:
         """End-effector in world coordinates (x, 0, z) [m] (paper's (x, y) = world (x, z))."""
         q = check_vector("q", q, 2)
         p = self.params
-        x = p.l1 * np.cos(q[0]) + p.l2 * np.cos(q[0] + q[1])
-        y = p.l1 * np.sin(q[0]) + p.l2 * np.sin(q[0] + q[1])
+        x = p.l1 * math.cos(q[0]) + p.l2 * math.cos(q[0] + q[1])
+        y = p.l1 * math.sin(q[0]) + p.l2 * math.sin(q[0] + q[1])
         return np.array([x, 0.0, y])
 
     def ee_jacobian(self, q) -> np.ndarray:

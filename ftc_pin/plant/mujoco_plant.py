@@ -17,6 +17,7 @@ what only a second engine has, on purpose, for mismatch studies.
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass
 from typing import Union
 
@@ -236,6 +237,7 @@ class MujocoPlant:
                 **self.options.as_dict(), "payload": self.payload,
                 "locked_joints": list(self.imported.locked),
                 "inertia_floor_links": list(self.imported.floored),
+                "unenforced_mimic": list(self.imported.unenforced),
                 "timestep": float(self.model.opt.timestep)}
 
     def compiled_view(self, dt: float) -> dict:
@@ -288,7 +290,7 @@ class MujocoPlant:
             d.qvel[:] = 0.0 if v is None else v
             return
         for start, address, continuous in zip(j.q_index, j.qpos_index, j.continuous):
-            d.qpos[address] = np.arctan2(q[start + 1], q[start]) if continuous else q[start]
+            d.qpos[address] = math.atan2(q[start + 1], q[start]) if continuous else q[start]
         d.qvel[self._dofs] = 0.0 if v is None else v
 
     def _q_out(self) -> np.ndarray:
@@ -300,7 +302,7 @@ class MujocoPlant:
         for start, address, continuous in zip(j.q_index, j.qpos_index, j.continuous):
             angle = d.qpos[address]
             if continuous:
-                q[start], q[start + 1] = np.cos(angle), np.sin(angle)
+                q[start], q[start + 1] = math.cos(angle), math.sin(angle)
             else:
                 q[start] = angle
         return q

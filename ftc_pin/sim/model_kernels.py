@@ -17,6 +17,7 @@ the actuators and the disturbances stay as they are.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -233,7 +234,7 @@ def _mj_load(m, q, v):
     for j in range(m.q_index.shape[0]):
         s = m.q_index[j]
         if m.continuous[j]:
-            m.qpos[m.qpos_index[j]] = np.arctan2(q[s + 1], q[s])
+            m.qpos[m.qpos_index[j]] = math.atan2(q[s + 1], q[s])
         else:
             m.qpos[m.qpos_index[j]] = q[s]
     m.qvel[:] = 0.0
@@ -279,8 +280,8 @@ def _mujoco_advance(m, q, v, tau, dt, q_out, v_out):
         s = m.q_index[j]
         angle = m.qpos[m.qpos_index[j]]
         if m.continuous[j]:
-            q_out[s] = np.cos(angle)
-            q_out[s + 1] = np.sin(angle)
+            q_out[s] = math.cos(angle)
+            q_out[s + 1] = math.sin(angle)
         else:
             q_out[s] = angle
     for i in range(m.dof_index.shape[0]):
