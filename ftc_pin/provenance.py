@@ -14,7 +14,11 @@ A record::
     {"files": ["survey.csv", ...], "command": "ftc-pin survey --out results/survey",
      "settings": {...}, "ftc_pin_version": "0.1.0", "git_commit": "<40 hex>" | null,
      "git_dirty": false | true | null, "created_utc": "2026-12-17T06:00:00Z",
-     "python": "3.11.2", "note": "..." (optional)}
+     "python": "3.11.2", "environment": {...}, "note": "..." (optional)}
+
+``environment`` (:func:`environment`) holds the versions of the packages that can change a
+published number, whether they are the pinned set of ``constraints.txt`` (the versions the
+published tables were made with; null outside a source tree), and numpy's CPU dispatch.
 
 ``git_commit`` is the commit of the source tree ftc_pin was imported from (null
 outside a git checkout, e.g. an installed wheel); ``git_dirty`` says whether that
@@ -27,6 +31,7 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import logging
+import os
 import platform
 import shlex
 import shutil
@@ -121,10 +126,84 @@ def record(command: str, settings: dict, files: Iterable[str], *, note: str | No
            "settings": dict(settings), "ftc_pin_version": ftc_pin_version(),
            "git_commit": commit, "git_dirty": dirty,
            "created_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
-           "python": platform.python_version()}
+           "python": platform.python_version(), "environment": environment()}
     if note:
         rec["note"] = note
     return rec
+
+
+#: The packages whose versions can change a number ftc_pin publishes (dynamics, the compiled
+#: loop, the second engine, the robot files).
+CORE_PACKAGES = ("pin", "numpy", "numba", "llvmlite", "scipy", "mujoco", "example-robot-data",
+                 "yourdfpy", "meshcat", "matplotlib")
+
+#: The pinned set the published tables were made with (the README installs it).
+CONSTRAINTS_FILE = _SOURCE_ROOT / "constraints.txt"
+
+
+def pinned_versions(path: Path = CONSTRAINTS_FILE) -> dict[str, str] | None:
+    """The ``name==version`` pins of a constraints file that apply to this Python.
+
+    Markers are evaluated, names lower-cased; None when the file does not exist.
+    """
+    from packaging.requirements import InvalidRequirement, Requirement
+
+    if not Path(path).is_file():
+        return None
+    pins = {}
+    for number, line in enumerate(Path(path).read_text(encoding="utf-8").splitlines(), 1):
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        try:
+            req = Requirement(line)
+        except InvalidRequirement as exc:   # an edited file must not stop the command it records
+            logger.warning("%s:%d is not a requirement (%s); that line is left out of the "
+                           "comparison with the pinned set", path, number, exc)
+            continue
+        if req.marker is not None and not req.marker.evaluate():
+            continue
+        for spec in req.specifier:
+            if spec.operator == "==":
+                pins[req.name.lower()] = spec.version
+    return pins
+
+
+def environment(constraints: Path = CONSTRAINTS_FILE) -> dict:
+    """The versions of :data:`CORE_PACKAGES`, their pinned set and numpy's CPU dispatch.
+
+    What a reader needs to tell whether a number should reproduce bit for bit: how the versions
+    differ from ``constraints``, and which CPU features numpy dispatched to.
+
+    Returns:
+        ``{"packages": {name: version | None}, "constraints": {"file": ..., "matches": bool,
+        "differs": {name: [installed, pinned]}} | None, "numpy_cpu_dispatch": [...]}``.
+    """
+    from importlib import metadata
+
+    versions: dict[str, str | None] = {}
+    for name in CORE_PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    pins = pinned_versions(constraints)
+    check = None
+    if pins is not None:
+        differs = {name: [versions[name], pins[name]] for name in CORE_PACKAGES
+                   if name in pins and versions[name] != pins[name]}
+        check = {"file": Path(constraints).name, "matches": not differs, "differs": differs}
+    return {"packages": versions, "constraints": check, "numpy_cpu_dispatch": numpy_dispatch()}
+
+
+def numpy_dispatch() -> list[str]:
+    """The CPU features numpy found and dispatches to (e.g. ["X86_V3"]; docs/design.md §4.1)."""
+    try:
+        from numpy._core import _multiarray_umath as umath  # type: ignore[attr-defined]
+    except ImportError:  # numpy 1.x
+        from numpy.core import _multiarray_umath as umath  # type: ignore[no-redef]
+    features = umath.__cpu_features__
+    return [name for name in umath.__cpu_dispatch__ if features.get(name)]
 
 
 def read_provenance(folder) -> list[dict]:
@@ -222,32 +301,57 @@ def markdown_note(command: str, *, commit: str | None = None, version: str | Non
     return f"Provenance: `{command}` — ftc_pin {version}, {where} ({when})."
 
 
-def publish(src, dst) -> Path:
-    """Copy the result file ``src`` to ``dst`` and its provenance record with it.
+def publish_target(src, dst) -> Path:
+    """Where :func:`publish` puts ``src``: ``dst``, or ``dst/<src's name>`` for a folder.
 
-    The copy is atomic and follows the output rule (``ftc_pin._outputs``): called directly it
-    replaces only a file ``publish`` wrote there before and never a user's; under the
+    ``dst`` names a folder when it is one already or ends with "/" (as ``cp`` reads it).
+    """
+    text = str(dst)
+    if text.endswith(("/", os.sep)) or Path(dst).is_dir():
+        return Path(dst) / Path(src).name
+    return Path(dst)
+
+
+def publish(src, dst) -> Path:
+    """Copy the result file ``src`` to ``dst`` and its provenance record with it; returns the copy.
+
+    Everything is checked before anything is copied: ``src`` must be a plain file with a
+    record, unchanged since the ftc_pin command wrote it (its size and SHA-256 as in the
+    manifest of its folder, ``ftc_pin._outputs``), and neither ``dst`` nor the record beside
+    it may be a file ``publish`` must not replace. ``dst`` may name a folder
+    (:func:`publish_target`). The copy is atomic and follows the output rule: called directly
+    it replaces only a file ``publish`` wrote there before and never a user's; under the
     ``ftc-pin publish`` command an earlier published file is replaced only with ``--force``.
 
     Raises:
         ProvenanceMissing: ``src`` is missing or has no record (a file without one must not be
             published).
-        OutputPathError: ``dst`` holds a file ``publish`` did not write (or, under the command
-            without ``--force``, one it did).
+        ResultFileError: ``src`` was changed after ftc_pin wrote it, or no manifest vouches
+            for it (its record would describe another file).
+        OutputPathError: ``dst`` or its folder's provenance.json holds a file ``publish`` did
+            not write (or, under the command without ``--force``, one it did).
     """
-    from ftc_pin.exceptions import ProvenanceMissing
+    from ftc_pin._outputs import atomic_write, unchanged_since_written, writing_into
+    from ftc_pin.exceptions import ProvenanceMissing, ResultFileError
 
-    src, dst = Path(src), Path(dst)
+    src = Path(src)
+    dst = publish_target(src, dst)
+    if not src.is_file():
+        raise ProvenanceMissing(f"{src} does not exist (or is not a file): regenerate it first.")
     rec = record_for(src)
     if rec is None:
         raise ProvenanceMissing(f"{src} has no provenance record in {src.parent / PROVENANCE_FILE}: "
                                 "regenerate it with the ftc_pin command that writes it.")
-    if not src.is_file():
-        raise ProvenanceMissing(f"{src} does not exist: regenerate it first.")
-    from ftc_pin._outputs import atomic_write, writing_into
-
-    with writing_into(dst.parent, "publish", names=(dst.name, PROVENANCE_FILE)):
+    _, why = unchanged_since_written(src)
+    if why is not None:
+        raise ResultFileError(f"{why}, so its record ({rec.get('command')!r}) may not describe "
+                              "it: publish only a file as an ftc_pin command wrote it, or "
+                              "regenerate it with that command.")
+    with writing_into(dst.parent, "publish", names=(dst.name, PROVENANCE_FILE)) as folder:
+        folder.claim(dst)                              # both refused before anything is copied
+        folder.claim(dst.parent / PROVENANCE_FILE)
         atomic_write(dst, lambda tmp: shutil.copyfile(src, tmp))
-        return add_record(dst.parent, {**rec, "files": [dst.name],
-                                       "note": f"copied from {src.name} of that command's output"
-                                       + (f"; {rec['note']}" if rec.get("note") else "")})
+        add_record(dst.parent, {**rec, "files": [dst.name],
+                                "note": f"copied from {src.name} of that command's output"
+                                + (f"; {rec['note']}" if rec.get("note") else "")})
+    return dst

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from ftc_pin.exceptions import ProvenanceMissing
+from ftc_pin.exceptions import ProvenanceMissing, ResultFileError
 from ftc_pin.provenance import (
     PROVENANCE_FILE,
     REQUIRED_KEYS,
@@ -22,6 +22,14 @@ from ftc_pin.provenance import (
 )
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def _written(path, data, command="campaign"):
+    """``path`` written as an ftc_pin command writes it: atomically, listed in its folder's manifest."""
+    from ftc_pin._outputs import OutputFolder, write_bytes
+
+    with OutputFolder(path.parent, command=command, names=(path.name,), force=True):
+        write_bytes(path, data.encode() if isinstance(data, str) else data)
 #: Folders of committed results (every file in them is a result).
 RESULT_DIRS = ("results", "docs/studies", "docs/figures")
 #: Markdown files whose tables of measured numbers must each carry a provenance note.
@@ -119,7 +127,7 @@ def test_publish_carries_the_record_and_refuses_a_file_without_one(tmp_path):
     """publish copies a file with its record; a file without a record is refused in one message."""
     src, dst = tmp_path / "run" / "envelope.png", tmp_path / "figures" / "envelope_paper.png"
     src.parent.mkdir()
-    src.write_bytes(b"png")
+    _written(src, b"png")
     write_provenance(src.parent, [src], command="ftc-pin campaign --paper", settings={"law": "d"})
     publish(src, dst)
     assert dst.read_bytes() == b"png"
@@ -146,7 +154,7 @@ def test_the_publish_command(tmp_path, capsys):
 
     src, dst = tmp_path / "run" / "table.md", tmp_path / "results" / "table.md"
     src.parent.mkdir()
-    src.write_text("| a |\n")
+    _written(src, "| a |\n")
     write_provenance(src.parent, [src], command="ftc-pin campaign --paper", settings={})
     assert main(["publish", str(src), str(dst)]) == 0
     assert dst.read_text() == "| a |\n" and record_for(dst)["command"] == "ftc-pin campaign --paper"
@@ -160,10 +168,10 @@ def test_publish_never_replaces_a_file_it_was_not_asked_to(tmp_path, capsys):
 
     src, dst = tmp_path / "run" / "table.md", tmp_path / "results" / "table.md"
     src.parent.mkdir()
-    src.write_text("| a |\n")
+    _written(src, "| a |\n")
     write_provenance(src.parent, [src], command="ftc-pin campaign --paper", settings={})
     assert main(["publish", str(src), str(dst)]) == 0
-    src.write_text("| b |\n")
+    _written(src, "| b |\n")
     capsys.readouterr()
     assert main(["publish", str(src), str(dst)]) == 2
     err = capsys.readouterr().err.strip()
@@ -186,10 +194,108 @@ def test_publish_adds_to_a_record_that_predates_the_manifest(tmp_path):
     src, folder = tmp_path / "run" / "a.md", tmp_path / "results"
     src.parent.mkdir()
     folder.mkdir()
-    src.write_text("a\n")
+    _written(src, "a\n", command="survey")
     write_provenance(src.parent, [src], command="ftc-pin survey", settings={})
     (folder / "old.md").write_text("old\n")
     (folder / "provenance.json").write_text(json.dumps({"records": [
         {"files": ["old.md"], "command": "ftc-pin study"}]}))
     publish(src, folder / "a.md")
     assert sorted(f for r in read_provenance(folder) for f in r["files"]) == ["a.md", "old.md"]
+
+
+def _campaign_output(tmp_path, name="table.md", text="| a |\n"):
+    src = tmp_path / "run" / name
+    src.parent.mkdir(exist_ok=True)
+    _written(src, text)
+    write_provenance(src.parent, [src], command="ftc-pin campaign --paper", settings={})
+    return src
+
+
+def _publish(argv, capsys):
+    from ftc_pin.cli.app import main
+
+    rc = main([str(a) for a in argv])
+    captured = capsys.readouterr()
+    return rc, captured.out, [ln for ln in captured.err.splitlines() if ln.strip()]
+
+
+def test_publish_checks_the_record_beside_dst_before_copying(tmp_path, capsys):
+    """DST's folder holds the user's own provenance.json: refused (exit 2, one line), nothing copied."""
+    src = _campaign_output(tmp_path)
+    results = tmp_path / "results"
+    results.mkdir()
+    (results / PROVENANCE_FILE).write_text("my notes\n")
+    rc, out, err = _publish(["publish", src, results / "table.md"], capsys)
+    assert rc == 2 and len(err) == 1 and out == "", err
+    assert "provenance.json" in err[0] and "not written by ftc-pin" in err[0]
+    assert sorted(p.name for p in results.iterdir()) == [PROVENANCE_FILE]
+    assert (results / PROVENANCE_FILE).read_text() == "my notes\n"
+
+
+def test_publish_refuses_a_result_edited_after_ftc_pin_wrote_it(tmp_path, capsys):
+    """SRC edited by hand since (its hash differs from the manifest): refused, nothing copied.
+
+    A file with a record but in no manifest (written by hand beside the record) is refused too.
+    """
+    src = _campaign_output(tmp_path)
+    src.write_text("| 0.1 |\n")
+    rc, out, err = _publish(["publish", src, tmp_path / "results" / "table.md"], capsys)
+    assert rc == 2 and len(err) == 1 and out == "", err
+    assert "changed after ftc-pin campaign wrote it" in err[0] and "SHA-256" in err[0]
+    assert not (tmp_path / "results").exists()
+    loose = tmp_path / "run" / "loose.md"
+    loose.write_text("x\n")
+    write_provenance(loose.parent, [loose], command="ftc-pin campaign --paper", settings={})
+    with pytest.raises(ResultFileError, match="in no .ftc_pin_manifest.json"):
+        publish(loose, tmp_path / "results" / "loose.md")
+    assert not (tmp_path / "results").exists()
+
+
+@pytest.mark.parametrize("form", ["slash", "existing"])
+def test_publish_into_a_folder_keeps_the_name_and_prints_the_destination(form, tmp_path, capsys):
+    """`publish SRC DIR/` (or an existing DIR) publishes DIR/<SRC's name>; the line names that file."""
+    src = _campaign_output(tmp_path)
+    results = tmp_path / "results"
+    if form == "existing":
+        results.mkdir()
+    rc, out, err = _publish(["publish", src, f"{results}/" if form == "slash" else results], capsys)
+    assert rc == 0 and err == [], err
+    assert (results / "table.md").read_text() == "| a |\n"
+    assert record_for(results / "table.md")["command"] == "ftc-pin campaign --paper"
+    assert out.startswith(f"published {results / 'table.md'} (from {src}")
+
+
+def test_a_record_names_the_core_versions_and_whether_they_are_the_pinned_set(tmp_path):
+    """environment(): the installed versions (importlib.metadata), and every core package whose
+    version is not the one a constraints file pins, named with both versions."""
+    from importlib import metadata
+
+    from ftc_pin.provenance import CORE_PACKAGES, environment
+
+    numpy_version = metadata.version("numpy")
+    pins = tmp_path / "constraints.txt"
+    pins.write_text(f"numpy=={numpy_version}\npin==0.0.1  # not installed here\n"
+                    'scipy==0.0.2; python_version < "3.0"\n')
+    env = environment(pins)
+    assert set(env["packages"]) == set(CORE_PACKAGES)
+    assert env["packages"]["numpy"] == numpy_version
+    assert env["constraints"]["differs"] == {"pin": [metadata.version("pin"), "0.0.1"]}
+    assert env["constraints"]["matches"] is False
+    pins.write_text(f"numpy=={numpy_version}\n")
+    assert environment(pins)["constraints"] == {"file": "constraints.txt", "matches": True,
+                                                "differs": {}}
+    assert environment(tmp_path / "absent.txt")["constraints"] is None
+    assert isinstance(env["numpy_cpu_dispatch"], list)
+
+
+def test_a_constraints_line_that_is_no_requirement_is_said_and_left_out(tmp_path, caplog):
+    """An edited constraints file does not stop the command that records its environment."""
+    from importlib import metadata
+
+    from ftc_pin.provenance import environment
+
+    pins = tmp_path / "constraints.txt"
+    pins.write_text(f"numpy=={metadata.version('numpy')}\nthis is not a requirement!!\n")
+    env = environment(pins)
+    assert env["constraints"] == {"file": "constraints.txt", "matches": True, "differs": {}}
+    assert "constraints.txt:2 is not a requirement" in caplog.text

@@ -32,7 +32,7 @@ from ftc_pin.experiments.paper_report import (
     studies_markdown,
 )
 from ftc_pin.presets.paper import PAPER_GAINS, PAPER_GAINS_LAW, PAPER_TABLE3, paper_robot
-from ftc_pin.provenance import PROVENANCE_FILE, write_provenance
+from ftc_pin.provenance import PROVENANCE_FILE, environment, write_provenance
 from ftc_pin.sim.metrics import FIDELITY_SETTLE
 from ftc_pin.sim.plots import write_paper_figures
 from ftc_pin.sim.scenario import paper_scenario
@@ -147,6 +147,8 @@ def _reproduce(out: Path, gains, progress, figures, snapshots, engine, extension
     for kind, result in results.items():
         result.to_npz(out / f"{kind}.npz")
         written.append(out / f"{kind}.npz")
+    summary["environment"] = environment()
+    _say_if_not_the_pinned_set(summary["environment"])
     write_text(out / "metrics.json", json.dumps(summary, indent=2))
     figure_paths = []
     if figures:
@@ -169,6 +171,16 @@ def _reproduce(out: Path, gains, progress, figures, snapshots, engine, extension
                                "engine": engine, "scenario": "paper_scenario()",
                                "robot": robot.name})
     return summary
+
+
+def _say_if_not_the_pinned_set(env: dict) -> None:
+    """Warn when the packages are not constraints.txt's (the set the README's numbers came from)."""
+    check = env.get("constraints")
+    if check is not None and not check["matches"]:
+        logger.warning("this environment is not the pinned set of %s (%s): the tables may differ "
+                       "from the README's in the last digits; install with -c constraints.txt to "
+                       "reproduce them exactly", check["file"],
+                       ", ".join(f"{n} {v[0]} vs {v[1]}" for n, v in check["differs"].items()))
 
 
 def _theorem1(gains: GainSet, robot, result) -> dict:
