@@ -37,6 +37,7 @@ def arm_runs():
     return _Runs()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ARMS)
 def test_ftbceso_stays_in_funnel_and_beats_bc(arm_runs, name):
     """Default scenario: FTBCESO never leaves the funnel after 2 s and its ISE is below BC's."""
@@ -118,6 +119,7 @@ def _cli(*args, cwd=None):
                           text=True, env=env, cwd=cwd, timeout=600)
 
 
+@pytest.mark.slow
 def test_urdf_outside_the_package_works_like_robot(tmp_path):
     """`simulate --urdf copy.urdf` (copied elsewhere, no SRDF) runs, its home chosen and stated.
 
@@ -171,6 +173,7 @@ def test_bad_input_one_line_exit_2_no_output(tmp_path, case):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_missing_effort_limits_can_be_supplied(tmp_path):
     """--effort-limit supplies u_m for an arm whose URDF has none, and the run completes."""
     proc = _cli("simulate", "--robot", "double_pendulum", "--effort-limit", "20",

@@ -212,6 +212,7 @@ def test_pd_gravity_holds_a_rest_posture_with_zero_error(two_link_urdf_model):
     assert np.abs(r.e[-1]).max() < 1e-8 and np.abs(r.v[-1]).max() < 1e-8
 
 
+@pytest.mark.parity
 @pytest.mark.parametrize("name", BASELINES)
 def test_baseline_bit_identical_in_both_engines_and_saturated(name, two_link_urdf_model):
     m = two_link_urdf_model

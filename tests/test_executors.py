@@ -37,6 +37,7 @@ def one_error_line(proc) -> str:
     return lines[0]
 
 
+@pytest.mark.slow
 def test_unreachable_scheduler_fails_on_the_connect_timeout_with_one_line(tmp_path):
     """--scheduler at a closed port (tcp://127.0.0.1:1): one error line naming the address and
     how to start a scheduler, after ftc_pin's connect timeout rather than distributed's 30 s
@@ -49,6 +50,7 @@ def test_unreachable_scheduler_fails_on_the_connect_timeout_with_one_line(tmp_pa
     assert SCHEDULER_CONNECT_TIMEOUT <= wall < 25.0, wall
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scheme", ["tcp", "ws"])
 def test_a_scheduler_address_where_an_http_server_listens_fails_in_one_line(scheme, tmp_path):
     """An HTTP server at the address: tcp:// waited forever (no handshake), ws:// printed a
@@ -218,6 +220,7 @@ def test_a_single_threaded_caller_forks_workers_that_have_its_model(tmp_path):
     assert all(r["ppid"] == report["pid"] and r["model"] for r in report["rows"]), report
 
 
+@pytest.mark.slow
 def test_a_threaded_caller_gets_workers_from_the_warm_fork_server(tmp_path):
     """With another thread running (forking would copy its held locks), the workers come from the
     fork server, which imported ftc_pin.campaign.warm (it ran the compiled loop once): their

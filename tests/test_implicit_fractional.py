@@ -35,6 +35,7 @@ def test_implicit_power_solves_its_equation(beta):
     assert implicit_power(0.2, 1e-9, beta) == pytest.approx(0.2 ** beta, rel=1e-8)
 
 
+@pytest.mark.slow
 def test_the_coupled_implicit_step_solves_its_equation(arm_models):
     """M (ē − e2) + h K21 ē^β = 0 at the returned s = ē^β, on real arms' mass matrices and
     errors over seven decades; Newton's answer is the Gauss–Seidel fallback's."""

@@ -149,6 +149,7 @@ def test_permanent_float_completes_with_bounded_commands(ur5):
     assert healthy < 0.05
 
 
+@pytest.mark.parity
 def test_engines_agree_bit_for_bit_with_recovery_active(arm):
     """A run with resets and saturated commands: the compiled loop is the Python loop, bit for bit."""
     fault = HardOver(onset=1.0, end=1.2, direction=1.0, joints=("joint1",))

@@ -28,6 +28,7 @@ def paper_run(tmp_path_factory):
     return out, summary
 
 
+@pytest.mark.slow
 def test_table3_ordering_and_funnel(paper_run):
     """ISE and IAE are strictly ordered BC > BCESO > FTBCESO; BCESO and FTBCESO never exit."""
     _, summary = paper_run
@@ -67,6 +68,7 @@ def test_reported_indices_equal_recomputation_from_saved_errors(paper_run):
         assert m["ise_deg"] == pytest.approx(float((np.degrees(e[mask]) ** 2).sum()), rel=1e-12)
 
 
+@pytest.mark.slow
 def test_same_command_twice_gives_identical_numbers(paper_run, tmp_path):
     """The CLI run in a fresh process gives bit-identical indices to the in-process run."""
     _, summary = paper_run

@@ -23,6 +23,7 @@ def _states(model, n=N_STATES, seed=0):
         yield q, rng.normal(size=model.nv), rng.normal(size=model.nv)
 
 
+@pytest.mark.slow
 def test_mass_matrix_symmetric_positive_definite(arm):
     """M(q) is symmetric and positive definite at random configurations."""
     for q, _, _ in _states(arm):

@@ -78,6 +78,7 @@ def test_the_search_base_scores_as_a_direct_evaluation():
     assert _strip(result) == _strip(again)
 
 
+@pytest.mark.slow
 def test_cli_study_writes_its_folders(tmp_path, capsys):
     """`ftc-pin study pareto|ordering` on a smoke budget write README.md, the figures and JSON."""
     pareto, ordering = tmp_path / "pareto", tmp_path / "ordering"

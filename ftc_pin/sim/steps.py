@@ -31,7 +31,7 @@ from numba.extending import overload
 from ftc_pin._numba import njit
 from ftc_pin.control.funnel import MU, funnel_check
 from ftc_pin.control.observer import stack_derivative as observer_stack
-from ftc_pin.control.port import LAW_U, LAW_Z, apply_law, command
+from ftc_pin.control.port import LAW_U, LAW_Z, apply_law, command, compiled_kernel
 from ftc_pin.plant.actuators import actuate
 from ftc_pin.plant.disturbances import in_window, lumped_disturbance, net_torque
 from ftc_pin.sim.accommodation import accommodate, decouple
@@ -498,6 +498,26 @@ def _add_compiled(plant, dims, y, incr, h, out):
     return _add
 
 
+def writable(value):
+    """``value`` with every read-only array in it replaced by a writable copy (tuples, NamedTuples).
+
+    numba types a read-only array as a type of its own, so a pack holding one (a frozen
+    dataclass's friction coefficients, a funnel's σ) would compile the whole skeleton once more:
+    each combination of read-only fields was another full compilation of a minute. Packs pass
+    through here before the engines see them, so each law compiles once per model kind. Writable
+    arrays are returned as themselves (the skeleton's outputs stay shared); the copies hold the
+    same numbers, so no result changes.
+    """
+    if isinstance(value, np.ndarray):
+        return value if value.flags.writeable else value.copy()
+    if isinstance(value, tuple):
+        items = [writable(item) for item in value]
+        if all(new is old for new, old in zip(items, value)):
+            return value
+        return type(value)(*items) if hasattr(value, "_fields") else tuple(items)
+    return value
+
+
 _ENGINES: dict[tuple, object] = {}
 
 
@@ -508,7 +528,11 @@ def compiled_engine(params_type: type, function=None):
     class and a digest of the module that defines it. One shared cache index would hold every
     law's types: a process that cannot import a user's law module could then not even read the
     index, and an edited law outside ftc_pin would keep running its stale compiled copy.
+
+    Raises:
+        InvalidParameter: the law's kernel is not compiled with numba (:func:`compiled_kernel`).
     """
+    compiled_kernel(params_type)       # a plain Python kernel: refused here, in one line
     function = run_steps if function is None else function
     key = (function.__name__, params_type)
     engine = _ENGINES.get(key)
