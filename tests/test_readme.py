@@ -3,7 +3,15 @@
 from __future__ import annotations
 
 import re
+import sys
 from pathlib import Path
+
+import pytest
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -26,8 +34,49 @@ def test_first_command_installs_the_browser_and_driver_the_snapshots_need():
     """The README's first command installs chromium and chromium-driver (the pose snapshots of
     the reproduction need both) before reproducing the paper."""
     first = quick_start()[0]
-    assert "apt-get install -y chromium chromium-driver" in first
+    apt = first[first.index("apt-get install -y"):].split("&&")[0].split()
+    assert {"chromium", "chromium-driver", "g++", "python3-venv"} <= set(apt)
     assert first.index("chromium-driver") < first.index("ftc-pin reproduce")
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_each_command_installs_into_a_virtual_environment_it_made(which):
+    """PEP 668: a distribution's own Python refuses ``pip install`` outside a virtual environment,
+    so each command makes one and enters it before pip runs, brings its pip up to date (pip 23.0
+    backtracks for minutes on Python 3.10) and installs the pinned set."""
+    command = quick_start()[which]
+    steps = [part.strip() for part in command.split("&&")]
+    made = steps.index("python3 -m venv .venv")
+    entered = steps.index(". .venv/bin/activate")
+    upgrade = steps.index("pip install -U pip")
+    pip = next(i for i, part in enumerate(steps) if part.startswith("pip install -c"))
+    assert made < entered < upgrade < pip
+    assert steps[pip].startswith("pip install -c constraints.txt -e ")
+
+
+def test_the_constraints_pin_every_core_dependency_inside_its_declared_range():
+    """constraints.txt pins (==) each core dependency of pyproject.toml, at a version its range
+    admits: the set the published tables were made with."""
+    from packaging.requirements import Requirement
+    from packaging.version import Version
+
+    declared = {}
+    for line in tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]:
+        req = Requirement(line)
+        declared[req.name.lower()] = req
+    pinned: dict[str, list[Version]] = {}
+    for line in (ROOT / "constraints.txt").read_text().splitlines():
+        line = line.split("#", 1)[0].strip()
+        if line:
+            req = Requirement(line)
+            (spec,) = req.specifier
+            assert spec.operator == "==", line
+            pinned.setdefault(req.name.lower(), []).append(Version(spec.version))
+    core = [name for name, req in declared.items() if req.marker is None]
+    assert set(core) <= set(pinned), sorted(set(core) - set(pinned))
+    for name in core:
+        for version in pinned[name]:
+            assert declared[name].specifier.contains(version), (name, version)
 
 
 def test_the_python_example_runs(tmp_path, monkeypatch):
