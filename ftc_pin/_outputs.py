@@ -8,7 +8,12 @@ The rule every command follows (README, "Exit codes and output files"):
   0-byte one.
 * **A manifest**: each folder ftc_pin writes into gets ``.ftc_pin_manifest.json``,
   listing every file ftc_pin wrote there, the command that wrote it and its
-  size and modification time at that moment.
+  size, modification time and SHA-256 at that moment. An entry is trusted only
+  for a plain file (not a link, not a folder) inside the folder whose size,
+  time and hash still match (a file that grows, a campaign's ``runs.csv``: its
+  first ``size`` bytes still hash alike); a hand-edited entry naming another
+  file, a path outside the folder (``../x``, ``/x``) or a link is ignored, and
+  that file is never replaced or removed.
 * **Declared up front**: a command names the files it will write
   (:class:`OutputFolder`) and they are checked before any work starts. A path
   the command would write that holds a file ftc_pin did not write there (not in
@@ -25,10 +30,12 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import fnmatch
+import hashlib
 import json
 import logging
 import os
 import shutil
+import stat
 import tempfile
 from pathlib import Path
 from typing import Callable, Iterable, Iterator
@@ -129,6 +136,74 @@ def _read_manifest(folder: Path) -> dict:
     return {str(k): v for k, v in files.items() if isinstance(v, dict)}
 
 
+def _sha256(path: Path, size: int | None = None) -> str:
+    """Hex SHA-256 of ``path``'s content (its first ``size`` bytes when given)."""
+    digest = hashlib.sha256()
+    left = size
+    with open(path, "rb") as f:
+        while left is None or left > 0:
+            chunk = f.read(1 << 20 if left is None else min(1 << 20, left))
+            if not chunk:
+                break
+            digest.update(chunk)
+            if left is not None:
+                left -= len(chunk)
+    return digest.hexdigest()
+
+
+def _plain_name(name: str) -> bool:
+    """True for a relative "/"-separated path with no "..", "." or empty part (``snapshots/t.png``)."""
+    parts = name.split("/")
+    return bool(name) and "\\" not in name and not os.path.isabs(name) and \
+        all(p not in ("", ".", "..") for p in parts)
+
+
+def _matches(target: Path, entry: dict, *, mtime: bool = True) -> bool:
+    """True when the plain file ``target`` is what ``entry`` says ftc_pin wrote.
+
+    Its size, SHA-256 and (``mtime``) modification time match; a growing file's first
+    ``size`` bytes hash alike. An entry without an integer size and a hash is not ftc_pin's.
+    """
+    size, digest = entry.get("size"), entry.get("sha256")
+    if not isinstance(size, int) or isinstance(size, bool) or not isinstance(digest, str):
+        return False
+    st = target.lstat()
+    if entry.get("grows") is True:      # appended to since: the recorded start is unchanged
+        return st.st_size >= size and _sha256(target, size) == digest
+    return (st.st_size == size and (not mtime or st.st_mtime_ns == entry.get("mtime_ns"))
+            and _sha256(target) == digest)
+
+
+def unchanged_since_written(path) -> tuple[str | None, str | None]:
+    """(the command that wrote ``path``, None) when a manifest vouches for it as it is now.
+
+    The manifest is looked up in the file's folder and up to three folders above it
+    (``out/snapshots/t.png`` is ``snapshots/t.png`` in ``out``'s manifest); the file must
+    be a plain file whose size and SHA-256 match its entry (the modification time is not
+    compared: a copy of the whole folder keeps the content, not always the times).
+
+    Returns:
+        (command, None) when it is vouched for; (None, why not) otherwise, one sentence.
+    """
+    p = Path(path)
+    try:
+        regular = stat.S_ISREG(p.lstat().st_mode)
+    except OSError:
+        return None, f"{p} does not exist"
+    if not regular:
+        return None, f"{p} is not a plain file (a link or a folder)"
+    resolved = p.resolve()
+    for folder in list(resolved.parents)[:4]:
+        entry = _read_manifest(folder).get(resolved.relative_to(folder).as_posix())
+        if entry is None:
+            continue
+        if _matches(resolved, entry, mtime=False):
+            return str(entry.get("command")), None
+        return None, (f"{p} was changed after ftc-pin {entry.get('command')} wrote it (its size "
+                      f"or SHA-256 differs from {folder / MANIFEST})")
+    return None, f"{p} is in no {MANIFEST} of its folder or those above it"
+
+
 def _is_shared_record(path: Path) -> bool:
     """True when ``path`` is ftc_pin's provenance record (``{"records": [...]}``), manifest or not.
 
@@ -142,8 +217,13 @@ def _is_shared_record(path: Path) -> bool:
     return isinstance(data, dict) and isinstance(data.get("records"), list)
 
 
+def _where(path: Path) -> Path:
+    """``path`` with its folder resolved but not itself: a link at ``path`` is the link, not its target."""
+    return path.parent.resolve() / path.name
+
+
 def _folder_for(path: Path) -> "OutputFolder | None":
-    resolved = path.resolve()
+    resolved = _where(path)
     for folder in reversed(_ACTIVE.get()):
         if resolved.parent == folder.resolved or folder.resolved in resolved.parents:
             return folder
@@ -197,26 +277,41 @@ class OutputFolder:
     def _declared(self, name: str) -> bool:
         return name in self.names or any(fnmatch.fnmatch(name, p) for p in self.patterns)
 
-    def owned(self, name: str) -> bool:
-        """True when the manifest says this command wrote ``name`` and it is unchanged since."""
-        entry = self.manifest.get(name)
-        target = self.path / name
-        if name in SHARED and target.is_file() and (entry or _is_shared_record(target)):
-            return True      # ftc_pin's shared record: any command adds to it, none replaces it
-        if not entry or entry.get("command") != self.command or not target.is_file():
+    def _plain_file(self, name: str) -> bool:
+        """True when ``name`` is a plain file inside the folder (not a link, nor under one outside)."""
+        if not _plain_name(name):
             return False
-        if entry.get("grows"):
-            return True
-        st = target.stat()
-        return st.st_size == entry.get("size") and st.st_mtime_ns == entry.get("mtime_ns")
+        target = self.path / name
+        try:
+            st = target.lstat()
+        except OSError:
+            return False
+        return stat.S_ISREG(st.st_mode) and self.resolved in target.resolve().parents
+
+    def owned(self, name: str) -> bool:
+        """True when the manifest says this command wrote ``name`` and it is unchanged since.
+
+        Only a plain file inside the folder whose size, modification time and SHA-256 match
+        the entry counts (a growing file: its first ``size`` bytes); anything else, an entry
+        naming a path outside the folder or a link included, is not ftc_pin's.
+        """
+        entry = self.manifest.get(name)
+        if not self._plain_file(name):
+            return False
+        if name in SHARED and (entry or _is_shared_record(self.path / name)):
+            return True      # ftc_pin's shared record: any command adds to it, none replaces it
+        if not isinstance(entry, dict) or entry.get("command") != self.command:
+            return False
+        return _matches(self.path / name, entry)
 
     def _existing(self) -> list[str]:
         """Declared paths that exist now (pattern matches included), "/"-separated, sorted."""
-        found = {n for n in self.names if (self.path / n).exists()}
+        found = {n for n in self.names if os.path.lexists(self.path / n)}
         if self.patterns and self.path.is_dir():
             for p in self.path.rglob("*"):
                 rel = p.relative_to(self.path).as_posix()
-                if p.is_file() and any(fnmatch.fnmatch(rel, pat) for pat in self.patterns):
+                if (p.is_file() or p.is_symlink()) and \
+                        any(fnmatch.fnmatch(rel, pat) for pat in self.patterns):
                     found.add(rel)
         return sorted(found)
 
@@ -242,6 +337,12 @@ class OutputFolder:
                                   f"{self.option}.")
 
     def _foreign_reason(self, foreign: list[str]) -> str:
+        link = self.path / foreign[0]
+        if link.is_symlink():
+            target = os.readlink(link)
+            broken = "" if link.exists() else ", which does not exist"
+            return (f"is a symbolic link to '{target}'{broken}; ftc-pin never replaces a link, "
+                    f"--force or not: remove it, or choose another {self.option}.")
         shown = ", ".join(foreign[:4]) + (", ..." if len(foreign) > 4 else "")
         by = {self.manifest.get(n, {}).get("command") for n in foreign} - {None, self.command}
         whose = (f"written by ftc-pin {', '.join(sorted(by))}, not {self.command}" if by
@@ -252,8 +353,8 @@ class OutputFolder:
 
     def claim(self, path: Path) -> None:
         """Refuse to replace ``path`` unless it is absent or this command's own file."""
-        name = path.resolve().relative_to(self.resolved).as_posix()
-        if path.exists() and not self.owned(name) and name not in self.written:
+        name = _where(path).relative_to(self.resolved).as_posix()
+        if os.path.lexists(path) and not self.owned(name) and name not in self.written:
             raise OutputPathError(path, self._foreign_reason([name]))
         if not self._declared(name):
             logger.debug("%s writes %s, which it did not declare", self.command, name)
@@ -263,10 +364,11 @@ class OutputFolder:
     def record(self, path, *, grows: bool = False) -> None:
         """Note in the manifest that this command wrote ``path`` (now); ``grows``: appended to."""
         path = Path(path)
-        name = path.resolve().relative_to(self.resolved).as_posix()
+        name = _where(path).relative_to(self.resolved).as_posix()
         st = path.stat()
         self.manifest[name] = {"command": self.command, "size": st.st_size,
-                               "mtime_ns": st.st_mtime_ns, **({"grows": True} if grows else {})}
+                               "mtime_ns": st.st_mtime_ns, "sha256": _sha256(path, st.st_size),
+                               **({"grows": True} if grows else {})}
         if name not in self.written:
             self.written.append(name)
         self._save()
@@ -290,7 +392,7 @@ class OutputFolder:
 
     def clear_stale(self) -> list[str]:
         """Remove this command's earlier files that this run did not write again; their names."""
-        removed = []
+        removed, ignored = [], []
         for name in sorted(self.manifest):
             if name in self.written or name in SHARED or \
                     self.manifest[name].get("command") != self.command:
@@ -298,12 +400,20 @@ class OutputFolder:
             if self.owned(name):
                 (self.path / name).unlink()
                 removed.append(name)
+            elif os.path.lexists(self.path / name) or not _plain_name(name):
+                ignored.append(name)
             del self.manifest[name]    # gone, or no longer ftc_pin's: forget it
-        for name in removed:           # sub-folders ftc_pin emptied (snapshots/)
+        for name in removed:           # sub-folders ftc_pin emptied (snapshots/), inside only
             parent = (self.path / name).parent
-            while parent != self.path and parent.is_dir() and not any(parent.iterdir()):
+            while parent != self.path and self.path in parent.parents and parent.is_dir() \
+                    and not parent.is_symlink() and not any(parent.iterdir()):
                 parent.rmdir()
                 parent = parent.parent
+        if ignored:
+            logger.warning("kept %s in %s: the manifest names %s, but %s not a file ftc-pin %s "
+                           "wrote there unchanged", ", ".join(ignored), self.path,
+                           "it" if len(ignored) == 1 else "them",
+                           "it is" if len(ignored) == 1 else "they are", self.command)
         if removed:
             logger.warning("removed %s of an earlier ftc-pin %s run in %s (this run did not "
                            "write them)", ", ".join(removed), self.command, self.path)
@@ -345,5 +455,5 @@ def remove_tree(path) -> None:
     shutil.rmtree(path, ignore_errors=True)
 
 
-__all__ = ["MANIFEST", "OutputFolder", "atomic_write", "save_figure", "write_bytes",
-           "write_text", "writing_into"]
+__all__ = ["MANIFEST", "OutputFolder", "atomic_write", "save_figure", "unchanged_since_written",
+           "write_bytes", "write_text", "writing_into"]

@@ -276,6 +276,30 @@ def _nonempty(value, option: str) -> Path:
     return Path(os.path.expanduser(str(value)))
 
 
+def _refuse_broken_link(path: Path, option: str, *, any_link: bool = False) -> None:
+    """Refuse ``path`` when it or a folder above it is a symbolic link that points nowhere.
+
+    A broken link looks absent to ``exists()``, so a write would replace the link or fail
+    with "File exists" after the run; ``any_link`` refuses ``path`` itself when it is any
+    link (an output *file*: ftc_pin replaces only plain files it wrote).
+    """
+    for p in (path, *path.parents):
+        if not p.is_symlink():
+            continue
+        try:
+            target = os.readlink(p)
+        except OSError:
+            target = "?"
+        if not p.exists():
+            raise OutputPathError(p, f"is a symbolic link to '{target}', which does not exist; "
+                                     "ftc-pin does not write through a broken link: remove the "
+                                     f"link or create its target, or choose another {option}.")
+        if any_link and p == path:
+            raise OutputPathError(p, f"is a symbolic link to '{target}'; ftc-pin replaces only "
+                                     "plain files it wrote, never a link: give the real path, "
+                                     f"or choose another {option}.")
+
+
 def output_dir(value, option: str = "--out", *, force: bool = False,
                allow_existing: bool = False) -> Path:
     """Check an output *folder* before any work starts.
@@ -287,10 +311,12 @@ def output_dir(value, option: str = "--out", *, force: bool = False,
         allow_existing: a non-empty folder is fine (e.g. a campaign resumes in it).
 
     Raises:
-        OutputPathError: empty, an existing file, under a file, not writable, or
+        OutputPathError: empty, an existing file, under a file, a broken symbolic link
+            (or under one), not writable, or
             (without ``force``/``allow_existing``) a folder that already holds files.
     """
     path = _nonempty(value, option)
+    _refuse_broken_link(path, option)
     if path.exists() and not path.is_dir():
         raise OutputPathError(path, f"is an existing file, not a folder; give {option} a folder "
                                     "path (or move the file away).")
@@ -316,10 +342,12 @@ def output_file(value, option: str = "--out", *, suffixes: Iterable[str] = (),
         force: replace an existing file.
 
     Raises:
-        OutputPathError: empty, a folder, the wrong suffix, under a file, not
+        OutputPathError: empty, a folder, a symbolic link (or under a broken one), the
+            wrong suffix, under a file, not
             writable, or an existing file without ``force``.
     """
     path = _nonempty(value, option)
+    _refuse_broken_link(path, option, any_link=True)
     suffixes = tuple(suffixes)
     if path.is_dir():
         raise OutputPathError(path, f"is a folder; give {option} a file name"

@@ -319,3 +319,28 @@ class SchedulerUnavailable(CampaignError):
     """No Dask scheduler could be reached at a well-formed address: the campaign ran nothing (exit 1)."""
 
     exit_code = EXIT_RUN_FAILED
+
+
+class PlanarJoint(FloatingBase):
+    """A planar joint (3 degrees of freedom in a plane) left unlocked: ftc_pin controls 1-DoF joints."""
+
+    def __init__(self, source: str, joint: str):
+        RobotDescriptionError.__init__(
+            self,
+            f"'{source}': joint '{joint}' is a planar joint (it moves its link in a plane: 3 "
+            "degrees of freedom), which ftc_pin cannot control (it controls revolute, continuous "
+            f"and prismatic joints): lock it with --lock {joint} (this replaces the default locks: "
+            "name any other joint to lock too; lock=[...] in the API), make it fixed in the URDF, "
+            "or replace it by prismatic and revolute joints.")
+        self.source = source
+        self.joint = joint
+
+
+class JointWithoutRange(RobotDescriptionError):
+    """A movable joint whose lower position limit equals its upper one: it cannot move."""
+
+    def __init__(self, source: str, joint: str, position: float, fix: str):
+        self.source, self.joint, self.position = source, joint, position
+        super().__init__(
+            f"'{source}': joint '{joint}' has lower = upper = {position:g} (no range: it cannot "
+            f"move, yet it would be controlled). {fix}")

@@ -172,7 +172,7 @@ def _urdf_mutations():
         ("floating-joint", s.replace('name="joint1" type="revolute"', 'name="joint1" type="floating"'),
          "floating"),
         ("planar-joint", s.replace('name="joint1" type="revolute"', 'name="joint1" type="planar"'),
-         "floating"),
+         "planar joint"),
         ("all-fixed", s.replace('type="revolute"', 'type="fixed"'), "no movable joint"),
         ("unknown-parent", s.replace('<parent link="link1"/>', '<parent link="nolink"/>'), "nolink"),
         ("binary", "\x00\x01\x02garbage", "parse"),

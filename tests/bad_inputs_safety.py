@@ -221,27 +221,10 @@ def _result():
 
 
 def _window_beyond_run(folder: Path):
-    import logging
-
+    """A window past the run's end: refused naming the run's span (the FtcPinError is the verdict)."""
     from ftc_pin.sim.metrics import run_metrics
 
-    records: list = []
-    handler = logging.Handler()
-    handler.emit = records.append   # type: ignore[method-assign]
-    log = logging.getLogger("ftc_pin")
-    level = log.level
-    log.addHandler(handler)
-    log.setLevel(logging.WARNING)    # an earlier case's -q leaves the root at ERROR
-    try:
-        m = run_metrics(_result(), (0.0, 100.0))
-    finally:
-        log.removeHandler(handler)
-        log.setLevel(level)
-    said = [r.getMessage() for r in records if "ends after the run" in r.getMessage()]
-    if m.window[1] <= 0.05 + 1e-9 and said:
-        from ftc_pin.exceptions import FtcPinError
-
-        raise FtcPinError(f"window cut to {m.window} and said: {said[0][:80]}")
+    run_metrics(_result(), (0.0, 100.0))
 
 
 def api_cases() -> list[Case]:

@@ -116,6 +116,22 @@ def test_class_silent_paper_refuses_options_it_would_ignore(extra, tmp_path, cap
     assert rc == 2 and len(err) == 1 and extra[0] in err[0] and "--paper" in err[0]
 
 
+_MUJOCO_OPTIONS = (["--armature", "0.1"], ["--joint-damping", "0.2"], ["--enforce-ranges"],
+                   ["--mujoco-integrator", "rk4"])
+_PLANT_COMMANDS = (["simulate", "--urdf", URDF, *TINY], ["campaign", "--paper", "--runs", "1"],
+                   ["survey", URDF, "--duration", "0.05"])
+
+
+@pytest.mark.parametrize("command", _PLANT_COMMANDS, ids=lambda c: c[0])
+@pytest.mark.parametrize("option", _MUJOCO_OPTIONS, ids=lambda o: o[0])
+def test_class_silent_mujoco_options_need_the_mujoco_plant(command, option, tmp_path, capsys):
+    """A MuJoCo option without `--plant mujoco` is refused before any work, naming both."""
+    rc, out, err = _run([*command, *option, "--out", tmp_path / "o"], capsys)
+    assert rc == 2 and len(err) == 1, err
+    assert option[0] in err[0] and "--plant mujoco" in err[0]
+    assert out == "" and not (tmp_path / "o").exists()
+
+
 def test_class_silent_verify_states_zero_is_refused(capsys):
     """`verify --states 0` compares nothing, so it is refused rather than printing OK."""
     rc, out, err = _run(["verify", "--states", "0"], capsys)
@@ -145,6 +161,7 @@ def test_class_silent_bool_duration_and_empty_out_are_refused(tmp_path, capsys):
     assert rc == 2 and "empty" in err[0]
 
 
+@pytest.mark.slow
 def test_class_silent_rerun_leaves_no_stale_npz(tmp_path, capsys):
     """A rerun needs --force, then clears the old run's .npz it did not rewrite; other files stay."""
     out = tmp_path / "run"
@@ -224,6 +241,7 @@ def test_class_other_duplicate_lock(capsys):
     assert rc == 2 and len(err) == 1 and "joint1" in err[0] and "more than once" in err[0]
 
 
+@pytest.mark.slow
 @pytest.mark.render
 def test_class_other_one_joint_arm_renders(tmp_path, capsys):
     """A 1-joint arm (joint2 fixed) renders to a PNG instead of an IndexError."""
@@ -283,6 +301,59 @@ def test_class_other_short_run_names_unreached_stages(tmp_path, capsys, caplog):
     assert rc == 0
     text = caplog.text
     assert "never happen" in text and "10 s" in text and "15 s" in text and "20 s" in text
+
+
+def test_class_silent_fault_between_two_samples_is_refused(tmp_path, capsys):
+    """A float fault on [0.1003, 0.1006] s holds no 1 ms sample: refused in one line, no run."""
+    toml = tmp_path / "s.toml"
+    toml.write_text('duration = 0.2\n[[faults]]\nkind = "float"\nonset = 0.1003\n'
+                    'end = 0.1006\n')
+    rc, out, err = _run(["simulate", "--paper", "--scenario", toml, "--engine", "python",
+                         "--controller", "bc", "--out", tmp_path / "o"], capsys)
+    assert rc == 2 and len(err) == 1, err
+    assert "[0.1003, 0.1006] s holds no control sample" in err[0]
+    assert "dt = 0.001 s" in err[0] and "lengthen it" in err[0]
+    assert not (tmp_path / "o").exists()
+
+
+def test_class_silent_fault_shorter_than_a_step_in_the_api():
+    """Scenario refuses a window with no sample k·dt; one that holds a sample is accepted."""
+    from ftc_pin.exceptions import InvalidParameter
+    from ftc_pin.plant.actuators import FloatFault, LossOfEffectiveness
+    from ftc_pin.sim.scenario import Scenario
+
+    def scenario(*faults):
+        return Scenario(duration=0.2, dt=1e-3, faults=faults, metrics_window=(0.0, 0.2))
+
+    with pytest.raises(InvalidParameter, match="holds no control sample"):
+        scenario(FloatFault(onset=0.1003, end=0.1006))
+    with pytest.raises(InvalidParameter, match="holds no control sample"):   # (0.1, 0.101)
+        scenario(LossOfEffectiveness(onset=0.1, end=0.101, inclusive=False))
+    ok = scenario(FloatFault(onset=0.1, end=0.101), FloatFault(onset=0.0995, end=0.1005))
+    assert all(f.active(ok.times()).sum() == 1 for f in ok.faults)
+    scenario(FloatFault(onset=0.5, end=0.5003))     # after the run: left to unreached()
+
+
+def test_class_silent_campaign_on_an_arm_mujoco_refuses_is_refused_up_front(tmp_path, capsys):
+    """`campaign --plant mujoco` on an arm MuJoCo cannot import: one line naming MuJoCo's reason,
+    exit 2, before any sample runs and before the output folder is made."""
+    pytest.importorskip("mujoco")
+    urdf = Path(__file__).parent / "fixtures" / "urdf" / "mujoco_refused_inertia.urdf"
+    rc, out, err = _run(["campaign", "--urdf", urdf, "--plant", "mujoco", "--runs", "2",
+                         "--duration", "0.1", "--controllers", "bc", "--no-plots",
+                         "--out", tmp_path / "c", "-q"], capsys)
+    assert rc == 2 and len(err) == 1, err
+    assert "No MuJoCo plant for 'mujoco_refused_inertia'" in err[0] and "A + B >= C" in err[0]
+    assert "campaign:" not in out and not (tmp_path / "c").exists()
+    from ftc_pin.campaign import Campaign, RobotSource
+    from ftc_pin.campaign.run import run_campaign
+    from ftc_pin.exceptions import MujocoImportError
+    from ftc_pin.plant.mujoco_plant import MujocoOptions
+
+    camp = Campaign.create(RobotSource("urdf", str(urdf)), runs=2, mujoco=MujocoOptions())
+    with pytest.raises(MujocoImportError, match="A \\+ B >= C"):       # the API alike
+        run_campaign(camp, tmp_path / "api")
+    assert not (tmp_path / "api").exists()
 
 
 # ------------------------------------------------------------ CLI conventions (issue 17)

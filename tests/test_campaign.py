@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import logging
 import multiprocessing
 import os
@@ -89,11 +90,13 @@ def test_sampled_scenario_applies_the_magnitude_scale():
             permanent += 1
         else:
             assert isinstance(fault, (FloatFault, HardOver))
-            assert fault.end - fault.onset == pytest.approx(s.fault_magnitude * 1.0)
+            assert fault.end - fault.onset == pytest.approx(max(s.fault_magnitude * 1.0,
+                                                                camp.scenario.dt))
     assert seen == set(kinds)
     assert 0 < permanent < 10     # about a quarter of the ~10 float faults never end
 
 
+@pytest.mark.slow
 def test_batched_rows_are_byte_identical_to_each_sample_run_alone(reference, tmp_path):
     """The table of 8-sample tasks equals, byte for byte, the one of one-sample tasks."""
     _, text, _ = reference
@@ -163,6 +166,7 @@ def test_failed_runs_carry_honest_markers(reference):
             assert r["diverged"] == (r["status"] == "diverged")
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_gives_the_local_table(reference, dask_client, tmp_path):
     """A campaign on a distributed.LocalCluster (2 worker processes) writes the local table."""
     camp, text, _ = reference
@@ -170,6 +174,7 @@ def test_dask_local_cluster_gives_the_local_table(reference, dask_client, tmp_pa
     assert result.complete and (tmp_path / "runs.csv").read_text() == text
 
 
+@pytest.mark.slow
 def test_killing_a_dask_worker_mid_campaign_loses_no_rows(reference, dask_client, tmp_path):
     """SIGKILL of a Dask worker after the first task: the campaign completes with the same table."""
     camp, text, _ = reference
@@ -190,21 +195,30 @@ def test_killing_a_dask_worker_mid_campaign_loses_no_rows(reference, dask_client
     assert (tmp_path / "runs.csv").read_text() == text
 
 
+@pytest.mark.slow
 def test_killed_pool_worker_reports_unfinished_ids_then_resume_completes(reference, tmp_path):
     """Local pool, worker killed, no retry: rows kept, unfinished ids listed; a rerun resumes."""
     _, text, ref_rows = reference
-    before = {p.pid for p in multiprocessing.active_children()}
-    killed = []
-
-    def kill_one(rows):
-        if not killed:
-            worker = next(p for p in multiprocessing.active_children() if p.pid not in before)
-            os.kill(worker.pid, signal.SIGKILL)
-            killed.append(worker.pid)
-
     camp1 = _campaign(batch_size=1)
-    first = run_campaign(camp1, tmp_path, workers=2, retries=0, on_chunk=kill_one, plots=False)
-    assert killed and not first.complete and first.unfinished
+    # The kill lands after the first finished chunk; on a loaded machine the pool can finish every
+    # chunk before this process gets to it (nothing left to lose): then try again in a new folder.
+    for attempt in range(5):
+        folder = tmp_path / f"attempt{attempt}"
+        before = {p.pid for p in multiprocessing.active_children()}
+        killed: list = []
+
+        def kill_one(rows, before=before, killed=killed):
+            if not killed:
+                worker = next(p for p in multiprocessing.active_children() if p.pid not in before)
+                os.kill(worker.pid, signal.SIGKILL)
+                killed.append(worker.pid)
+
+        first = run_campaign(camp1, folder, workers=2, retries=0, on_chunk=kill_one, plots=False)
+        assert killed
+        if not first.complete:
+            break
+    assert not first.complete and first.unfinished
+    tmp_path = folder
     saved = read_table(tmp_path / "runs.csv", camp1.columns())
     assert saved == [r for r in ref_rows if r["sample"] not in first.unfinished]
     second = run_campaign(camp1, tmp_path)
@@ -227,6 +241,7 @@ def test_a_folder_of_another_campaign_is_refused(reference, tmp_path):
         run_campaign(_campaign(runs=1, seed=99), tmp_path)
 
 
+@pytest.mark.slow
 def test_cli_campaign_writes_the_table_and_resumes(tmp_path, capsys):
     """`ftc-pin campaign --paper --runs 2`: 6 rows, plots, summary; a rerun adds no run."""
     argv = ["campaign", "--paper", "--runs", "2", "--duration", "0.5", "--seed", "3",
@@ -312,3 +327,76 @@ def test_a_campaign_without_the_diagnoser(tmp_path):
         assert rb["diag_detected"] is False and rb["diag_kind"] == ""
     with pytest.raises(Exception, match="not both"):
         _campaign(runs=2, accommodate=True, diagnose=False)
+
+
+def test_a_sampled_transient_fault_lasts_at_least_one_control_period():
+    """Magnitude 0 gives a lock, float or hard-over of m·transient = 0 s: the sampler makes it
+    one dt long, so that it acts at one control sample (before, no fault was added at all)."""
+    spec = CampaignSpec(fault_kinds=("lock_in_place", "float", "hard_over"),
+                        fault_magnitude=(0.0, 0.0), permanent_share=0.0)
+    camp = _campaign(runs=4, spec=spec)
+    robot = camp.robot.load()
+    dt = camp.scenario.dt
+    for s in (camp.sample(i) for i in range(4)):
+        assert s.fault_end == pytest.approx(s.fault_onset + dt, abs=1e-15)
+        (fault,) = camp.scenario_for(s, robot).faults
+        assert fault.active(camp.scenario.times()).sum() == 1
+
+
+FILE_FAULT = '[[faults]]\nkind = "bias"\nonset = 0.05\nbias = 30.0\n'
+
+
+def _file_fault_campaign(tmp_path, name, toml_text):
+    toml = tmp_path / f"{name}.toml"
+    toml.write_text(toml_text)
+    out = tmp_path / name
+    argv = ["campaign", "--paper", "--runs", "2", "--duration", "0.3", "--seed", "3",
+            "--scenario", str(toml), "--fault-kinds", "none", "--controllers", "bc",
+            "--no-plots", "--no-diagnosis", "--out", str(out), "--quiet"]
+    assert main(argv) == 0
+    rows = read_table(out / "runs.csv")
+    return rows, json.loads((out / "campaign.json").read_text())["campaign"]
+
+
+def test_a_scenario_files_faults_act_in_every_campaign_run(tmp_path, capsys):
+    """`campaign --scenario FILE` with [[faults]]: the file's 30 N·m bias acts in every run
+    besides the sampled fault (here none), and campaign.json lists it as a fixed fault; a file
+    without [[faults]] leaves each run its sampled fault only, and campaign.json no fault."""
+    with_fault, described = _file_fault_campaign(tmp_path, "with", FILE_FAULT)
+    printed = capsys.readouterr().out
+    without, described_none = _file_fault_campaign(tmp_path, "without", "duration = 0.3\n")
+    assert [r["status"] for r in with_fault + without] == ["ok"] * 4
+    for a, b in zip(with_fault, without):
+        assert a["sample"] == b["sample"] and a["fault_kind"] == b["fault_kind"] == "none"
+        assert a["ise"] > 1.5 * b["ise"], (a["ise"], b["ise"])      # the bias acted
+    assert "every run also carries the 1 fault(s)" in printed and "bias on every joint" in printed
+    assert described["spec"]["keep_base_faults"] is True
+    assert len(described["fixed_faults"]) == 1 and "BiasFault" in described["fixed_faults"][0]
+    assert "BiasFault" in described["scenario"]["repr"]
+    # the paper's own faults (52)-(53) are dropped and so not described as acting
+    assert described_none["fixed_faults"] == []
+    assert "Fault(" not in described_none["scenario"]["repr"]
+
+
+def test_tune_controllers_keeps_a_scenario_files_faults(tmp_path, monkeypatch):
+    """`tune --controllers … --scenario FILE` with [[faults]] samples on top of the file's faults."""
+    import ftc_pin.studies.tuned_league as tuned_league
+
+    seen = {}
+
+    def stop(source, scenario, gains, settings, **kw):
+        seen.update(kw, faults=scenario.faults)
+        raise SystemExit(0)
+
+    monkeypatch.setattr(tuned_league, "tune_against_tuned", stop)
+    toml = tmp_path / "f.toml"
+    toml.write_text(FILE_FAULT)
+    with pytest.raises(SystemExit):
+        main(["tune", "--paper", "--duration", "0.3", "--controllers", "bc", "ftbceso",
+              "--scenario", str(toml), "--out", str(tmp_path / "t"), "--quiet"])
+    spec = seen["campaign_spec"]
+    assert spec is not None and spec.keep_base_faults and len(seen["faults"]) == 1
+    camp = Campaign.create(RobotSource("paper"), scenario=paper_scenario(
+        duration=0.3, metrics_window=(0.1, 0.3), faults=seen["faults"]), spec=spec, runs=2)
+    robot = camp.robot.load()
+    assert seen["faults"][0] in camp.scenario_for(camp.sample(0), robot).faults

@@ -2,16 +2,24 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from typing import NamedTuple
+
 import numpy as np
 import pytest
 import toy_law  # noqa: F401  (registers "toy_pd")
 
 from ftc_pin import PAPER_GAINS, paper_scenario, simulate
+from ftc_pin._numba import njit
 from ftc_pin.campaign import Campaign, read_table
 from ftc_pin.campaign.run import run_campaign
 from ftc_pin.campaign.source import RobotSource
-from ftc_pin.control.registry import controller_names, parse_controllers
-from ftc_pin.exceptions import InvalidParameter, InvalidType
+from ftc_pin.control.observer import ObserverGains
+from ftc_pin.control.port import Controller, apply_law, register_kernel
+from ftc_pin.control.registry import controller_names, parse_controllers, register_controller
+from ftc_pin.exceptions import InvalidParameter, InvalidType, SimulationDiverged
+from ftc_pin.sim.stepper import ControllerStepper
 
 
 def test_registry_lists_the_toy_after_the_paper_laws():
@@ -24,6 +32,7 @@ def test_registry_lists_the_toy_after_the_paper_laws():
         parse_controllers("bc,pid")
 
 
+@pytest.mark.parity
 def test_toy_runs_bit_identical_in_both_engines(two_link_urdf_model):
     two_link = two_link_urdf_model
     controller = PAPER_GAINS.controller("toy_pd", two_link)
@@ -69,3 +78,123 @@ def test_simulate_refuses_what_is_not_a_controller(two_link_urdf_model):
         simulate("ftbceso", paper_scenario(duration=0.1))
     with pytest.raises(InvalidType, match="needs a Scenario"):
         simulate(PAPER_GAINS.controller("bc", two_link), None)
+
+
+class PlainParams(NamedTuple):
+    kp: np.ndarray
+
+
+def plain_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out):
+    """PD + gravity as plain Python (no njit): only the Python engine can call it."""
+    for i in range(e1.shape[0]):
+        out[0, i] = G[i] - p.kp[i] * e1[i] - 40.0 * (v[i] - xd_dot[i])
+        out[1, i] = e1[i]
+
+
+class HalfParams(NamedTuple):
+    kp: np.ndarray
+
+
+@njit(cache=True)
+def half_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out):
+    """Writes the first joint's command only: the second is left as the buffer held it."""
+    out[0, 0] = G[0] - p.kp[0] * e1[0]
+    for i in range(e1.shape[0]):
+        out[1, i] = e1[i]
+
+
+register_kernel(PlainParams, plain_law)
+register_kernel(HalfParams, half_law)
+
+
+def _law(model, name, params):
+    return Controller(model, name=name, params=params, funnel=PAPER_GAINS.funnel,
+                      observer_gains=ObserverGains(PAPER_GAINS.eso_bandwidth))
+
+
+def test_a_plain_python_kernel_is_refused_by_the_compiled_engine_in_one_line(
+        two_link_urdf_model):
+    """The default engine ended in numba's 74-line TypingError; now one line naming the fixes
+    (njit, or engine='python', with which it runs)."""
+    controller = _law(two_link_urdf_model, "plain_pd", PlainParams(np.full(2, 400.0)))
+    scenario = paper_scenario(duration=0.05)
+    for run in (lambda: simulate(controller, scenario),
+                lambda: simulate(controller, scenario, engine="compiled"),
+                lambda: ControllerStepper(controller, scenario)):
+        with pytest.raises(InvalidParameter, match="plain Python function") as info:
+            run()
+        message = str(info.value)
+        assert "\n" not in message and "njit" in message and "engine='python'" in message
+    result = simulate(controller, scenario, engine="python")
+    assert np.all(np.isfinite(result.u)) and np.abs(result.u).max() > 0
+
+
+def test_a_command_entry_the_kernel_leaves_unwritten_stops_the_run(two_link_urdf_model):
+    """The law's output was np.empty: an unwritten entry sent stale memory (4.7e-310 …) as
+    torque and the run said "ok". The buffer is NaN on entry in both engines: the run stops,
+    naming the law and the joint."""
+    controller = _law(two_link_urdf_model, "half_pd", HalfParams(np.full(2, 400.0)))
+    with pytest.raises(SimulationDiverged, match="half_pd law's commanded torque u of joint "
+                                                 "'joint2' is not finite"):
+        simulate(controller, paper_scenario(duration=0.05), engine="python")
+
+    @njit
+    def compiled_call(p, out):         # the compiled engine's path: apply_law's overload
+        z = np.zeros(2)
+        m = np.eye(2)
+        apply_law(p, np.zeros((1, 2)), 0.0, 0.001, z, z, z, z, z, m, m, z, np.ones((3, 2)), z,
+                  out)
+
+    out = np.zeros((2, 2))
+    compiled_call(controller.law_params, out)
+    assert out[0, 0] == 0.0 and np.isnan(out[0, 1]) and out[1].tolist() == [0.0, 0.0]
+    out = np.zeros((2, 2))
+    apply_law(controller.law_params, np.zeros((1, 2)), 0.0, 0.001, *[np.zeros(2)] * 5,
+              np.eye(2), np.eye(2), np.zeros(2), np.ones((3, 2)), np.zeros(2), out)
+    assert out[0, 0] == 0.0 and np.isnan(out[0, 1])
+
+
+@pytest.mark.slow
+def test_an_unwritten_command_entry_stops_the_compiled_run_as_the_python_one(
+        two_link_urdf_model):
+    controller = _law(two_link_urdf_model, "half_pd", HalfParams(np.full(2, 400.0)))
+    messages = []
+    for engine in ("compiled", "python"):
+        with pytest.raises(SimulationDiverged, match="half_pd") as info:
+            simulate(controller, paper_scenario(duration=0.05), engine=engine)
+        messages.append(str(info.value))
+    assert messages[0] == messages[1]
+
+
+@pytest.mark.parametrize("name", ["my law", "my-law", "My_law", "2pid", "pid,pd", "", "all"])
+def test_a_controller_name_is_a_lower_case_identifier(name):
+    """Names with spaces (or commas, dashes) were accepted: they name files, table columns and
+    the command line's comma-separated lists."""
+    with pytest.raises(InvalidParameter, match="lower-case identifier"):
+        register_controller(name, toy_law.build_toy_pd, summary="x", reference="y")
+
+
+def test_registering_a_shipped_name_first_leaves_the_registry_whole():
+    """In a fresh interpreter: registering 'ctc' before any look-up was accepted, and loading
+    the shipped laws then failed at computed_torque for the rest of the process (the later laws
+    never registered). Now the shipped laws load first: the name is refused, every law is there."""
+    code = (
+        "from ftc_pin.control import registry\n"
+        "from ftc_pin.exceptions import InvalidParameter\n"
+        "try:\n"
+        "    registry.register_controller('ctc', lambda m, g, r: None, summary='mine', "
+        "reference='me')\n"
+        "    print('accepted')\n"
+        "except InvalidParameter as exc:\n"
+        "    print('refused:', exc)\n"
+        "print(','.join(registry.controller_names()))\n"
+        "print(registry.controller_entry('ctc').module)\n")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert run.returncode == 0, run.stderr
+    refused, names, module = run.stdout.strip().splitlines()
+    assert refused.startswith("refused: controller 'ctc' is registered already"), refused
+    assert "another name" in refused
+    assert set(names.split(",")) >= {"bc", "bceso", "ftbceso", "pdg", "ctc", "ladrc", "smc",
+                                     "stsmc", "nftsm", "ppc"}, names
+    assert module == "ftc_pin.control.baselines.computed_torque"

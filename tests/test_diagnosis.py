@@ -110,6 +110,7 @@ def test_the_diagnoser_only_observes_by_default(arm):
         assert np.array_equal(on.arrays[key], off.arrays[key]), key
 
 
+@pytest.mark.parity
 def test_engines_agree_bit_for_bit_with_accommodation(arm, heavy):
     """A loss of effectiveness and a lock, accommodated: compiled == Python exactly."""
     sc = replace(paper_scenario(duration=14.0),
@@ -123,6 +124,55 @@ def test_engines_agree_bit_for_bit_with_accommodation(arm, heavy):
     for key in ("q", "v", "u", "tau", "x_hat", "residual", "diagnosis_kind", "alpha_hat",
                 "bias_hat"):
         assert np.array_equal(fast.arrays[key], slow.arrays[key]), key
+
+
+@pytest.mark.parametrize("joint, onset, end, payload", [
+    ("joint2", 12.2, 12.25, False), ("joint1", 7.4, 7.7, True), ("joint1", 9.05, 9.1, True)],
+    ids=["50 ms elbow", "0.3 s shoulder, payload", "50 ms shoulder, payload"])
+def test_a_float_under_accommodation_is_no_loss_of_effectiveness(arm, heavy, joint, onset, end,
+                                                                 payload):
+    """Floats, accommodation on: the 50 ms float of the elbow was named a loss of effectiveness
+    (the fit, unsure of α with the command barely moved, went through α̂ = 1.63), the others
+    reported α̂ of -0.43 and 1.91. Each is a float, and every α̂ recorded or reported is within
+    [0, 1]."""
+    result = _run(arm, FloatFault(onset=onset, end=end, joints=(joint,)),
+                  heavy if payload else None, recovery=Recovery.accommodating(),
+                  duration=onset + 1.5)
+    first, *rest = result.diagnoses
+    assert first["joint"] == joint and first["kind"] == "float", result.diagnoses
+    assert all(e["kind"] in ("float", "pending") for e in rest), rest
+    assert 0.0 <= result.alpha_hat.min() and result.alpha_hat.max() <= 1.0
+    assert all(0.0 <= e["effectiveness"] <= 1.0 for e in result.diagnoses), result.diagnoses
+
+
+def test_the_accommodation_never_uses_an_effectiveness_above_one():
+    """A fit at α̂ = 2.07 (as a fault ends): the command is not divided by it, and a float's
+    delivered torque is not taken as 2.07 times its command."""
+    from ftc_pin.sim.accommodation import accommodate
+    from ftc_pin.sim.diagnosis import FLOAT, LOE, ROW_ALPHA, ROW_KIND, ROWS
+
+    params = DiagnosisSettings().params(0.001, True, True)
+    state = np.zeros((ROWS, 2))
+    state[ROW_KIND] = LOE, FLOAT
+    state[ROW_ALPHA] = 1.07                      # α̂ − 1
+    u, u_obs = np.array([50.0, 50.0]), np.empty(2)
+    accommodate(params, state, u, np.full(2, 100.0), u_obs)
+    assert u.tolist() == [50.0, 50.0] and u_obs.tolist() == [50.0, 50.0]
+    state[ROW_ALPHA] = -1.5                      # α̂ = -0.5: the float delivers nothing, not -25
+    accommodate(params, state, u, np.full(2, 100.0), u_obs)
+    assert u_obs[1] == 0.0
+
+
+def test_accommodation_without_the_diagnoser_is_refused(arm):
+    """Accommodation acts on the diagnoser's findings: simulate() with it on and the diagnoser
+    off is refused in one line naming both switches, as the command line refuses it."""
+    controller = PAPER_GAINS.controller("ftbceso", arm, recovery=Recovery.accommodating())
+    with pytest.raises(InvalidParameter, match="not both") as info:
+        simulate(controller, paper_scenario(duration=0.05),
+                 diagnosis=DiagnosisSettings(enabled=False))
+    message = str(info.value)
+    assert "DiagnosisSettings(enabled=False)" in message and "Recovery" in message
+    assert "\n" not in message
 
 
 def test_decoupled_model_is_pinocchios_reduced_model(arm):
@@ -324,6 +374,19 @@ def test_decide_kind_names_what_the_joint_delivers():
     assert kind(1.01, -4.0) == BIAS
     assert kind(0.5, 0.0) == LOE
     assert kind(1.0, 0.5) == HEALTHY
+    # α̂ > 1 is no loss of effectiveness: the deviation at the command (2.07·40 − 40), a bias
+    assert kind(2.07, 0.0) == BIAS
+    assert kind(2.07, -42.8) == HEALTHY
+
+
+def test_a_fit_unsure_of_alpha_is_read_at_the_command():
+    """The command has not moved enough to tell α from ũ: nothing delivered for 5 N·m asked is
+    a float (α 0), anything else a bias of the deviation at the command (α 1)."""
+    from ftc_pin.sim.diagnosis import at_the_command
+
+    assert at_the_command(1.6, -7.7, 5.0, 1.0) == pytest.approx((0.0, 0.3))
+    assert at_the_command(0.5, 0.0, 5.0, 1.0) == pytest.approx((1.0, -2.5))
+    assert at_the_command(1.6, -0.5, 0.5, 1.0) == pytest.approx((1.0, -0.2))  # command ~ 0
 
 
 def test_a_lock_read_first_as_a_loss_of_effectiveness_is_renamed():

@@ -162,6 +162,7 @@ def test_the_cache_key_follows_the_compiler(monkeypatch, tmp_path):
     assert len(found) >= 1
 
 
+@pytest.mark.slow
 def test_a_shim_that_cannot_be_built_falls_back_to_python_with_a_warning(tmp_path):
     """engine='auto' with a shim that fails to compile: one warning, the Python loop runs, no traceback."""
     import os
@@ -187,3 +188,113 @@ def test_a_shim_that_cannot_be_built_falls_back_to_python_with_a_warning(tmp_pat
     assert proc.returncode == 0, proc.stderr
     assert "finite True" in proc.stdout
     assert "running the Python loop" in proc.stderr and "Traceback" not in proc.stderr
+
+
+# ------------------------------------------------ intake messages name the cause and the fix
+
+_LINK = ('<link name="{n}"><inertial><mass value="1"/><origin xyz="0.5 0 0"/><inertia ixx="0.01" '
+         'iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>')
+_LIMIT = '<limit effort="10" velocity="1" lower="-3" upper="3"/>'
+
+
+def _chain_urdf(tmp_path, middle_type: str, middle_limit: str = _LIMIT, first_limit: str = _LIMIT):
+    """base -j1 (revolute)- l1 -jm (``middle_type``)- l2 -j2 (revolute)- l3, written to a file."""
+    text = ('<robot name="chain"><link name="base"/>' + "".join(_LINK.format(n=n) for n in ("l1", "l2", "l3"))
+            + f'<joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>'
+              f'<axis xyz="0 0 1"/>{first_limit}</joint>'
+            + f'<joint name="jm" type="{middle_type}"><parent link="l1"/><child link="l2"/>'
+              f'<origin xyz="1 0 0"/><axis xyz="0 0 1"/>{middle_limit}</joint>'
+            + '<joint name="j2" type="revolute"><parent link="l2"/><child link="l3"/>'
+              f'<origin xyz="1 0 0"/><axis xyz="0 0 1"/>{_LIMIT}</joint></robot>')
+    path = tmp_path / "chain.urdf"
+    path.write_text(text)
+    return str(path)
+
+
+def _one_line(argv, capsys):
+    code = main([str(a) for a in argv])
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    return code, err
+
+
+def test_a_planar_joint_mid_chain_is_named_planar_and_can_be_locked(tmp_path, capsys):
+    """A planar joint between two revolute ones: "a planar joint", not "a floating base"; --lock it works."""
+    urdf = _chain_urdf(tmp_path, "planar", middle_limit="")
+    code, err = _one_line(["dynamics", "--urdf", urdf], capsys)
+    assert code == 2 and len(err) == 1, err
+    assert "joint 'jm' is a planar joint" in err[0] and "--lock jm" in err[0]
+    assert "floating" not in err[0]
+    robot = load_arm(urdf, lock=["jm"])
+    assert list(robot.model.names[1:]) == ["j1", "j2"]
+
+
+def test_a_revolute_joint_without_a_limit_is_told_to_add_one(tmp_path, capsys):
+    """A revolute joint without <limit>: add <limit effort velocity lower upper>, or make it continuous."""
+    urdf = _chain_urdf(tmp_path, "revolute", first_limit="")
+    code, err = _one_line(["dynamics", "--urdf", urdf], capsys)
+    assert code == 2 and len(err) == 1, err
+    assert "joint 'j1' is revolute but has no <limit>" in err[0]
+    assert '<limit effort="…" velocity="…" lower="…" upper="…"/>' in err[0]
+    assert 'type="continuous"' in err[0] and "well-formed XML" not in err[0]
+
+
+@pytest.mark.parametrize("name", ["../x", "sub/x", "/tmp/x", "..", ""])
+def test_survey_name_must_be_a_plain_file_name(name, tmp_path, capsys):
+    """`survey --name ../x` would write outside --out: refused before any work, nothing written."""
+    out = tmp_path / "a" / "out"
+    code, err = _one_line(["survey", _chain_urdf(tmp_path, "revolute"), "--duration", "0.05",
+                           "--out", out, "--name", name], capsys)
+    assert code == 2 and len(err) == 1, err
+    assert "--name must be a plain file name" in err[0]
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["chain.urdf"]
+
+
+def _no_range_urdf(tmp_path, position: str) -> Path:
+    """The paper's 2-link arm with joint2's limits lower = upper = ``position``."""
+    import ftc_pin
+
+    text = ftc_pin.two_link_urdf().read_text()
+    old = '<limit lower="-3.14159265" upper="3.14159265" effort="100" velocity="10"/>'
+    assert text.count(old) == 2
+    head, tail = text.rsplit(old, 1)
+    path = tmp_path / "no_range.urdf"
+    path.write_text(head + f'<limit lower="{position}" upper="{position}" effort="100" '
+                           'velocity="10"/>' + tail)
+    return path
+
+
+def test_a_joint_without_range_at_zero_is_locked_and_said(tmp_path):
+    """lower = upper = 0: a fixed joint; the default rules lock it, with an intake line."""
+    robot = load_arm(_no_range_urdf(tmp_path, "0"))
+    assert robot.joint_names == ["joint1"]
+    assert dict(robot.intake.locked)["joint2"].startswith("no range")
+    assert any("joint2" in line and "no range" in line for line in robot.intake.lines())
+
+
+@pytest.mark.parametrize("position, lock, needle", [
+    ("0.5", None, "fixed joint"), ("0.5", ["joint2"], "fixed joint"),
+    ("0", ["none"], "--lock"), ("0", ["joint1"], "--lock"),
+])
+def test_a_joint_without_range_that_would_be_controlled_is_refused(tmp_path, position, lock, needle):
+    """lower = upper elsewhere than 0 (a lock holds it at 0), or left out of --lock: one line with the fix."""
+    from ftc_pin.exceptions import JointWithoutRange
+
+    with pytest.raises(JointWithoutRange, match=f"joint 'joint2' has lower = upper = {position}.*{needle}"):
+        load_arm(_no_range_urdf(tmp_path, position), lock=lock)
+
+
+def test_a_joint_without_range_is_one_line_on_the_command_line(tmp_path, capsys):
+    """`dynamics --urdf` of such an arm: exit 2, one line naming the joint and the fix."""
+    rc = main(["dynamics", "--urdf", str(_no_range_urdf(tmp_path, "0.5"))])
+    err = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert rc == 2 and len(err) == 1 and "joint2" in err[0] and "<origin>" in err[0]
+
+
+def test_a_limit_of_zeros_is_an_exporters_placeholder_not_a_fixed_joint(tmp_path):
+    """lower = upper = effort = velocity = 0 (CAD exporters' "not set"): kept, with a warning."""
+    path = _no_range_urdf(tmp_path, "0")
+    path.write_text(path.read_text().replace('<limit lower="0" upper="0" effort="100" velocity="10"/>',
+                                             '<limit lower="0" upper="0" effort="0" velocity="0"/>'))
+    robot = load_arm(path, effort_limit=20.0)
+    assert robot.joint_names == ["joint1", "joint2"]
+    assert any("joint2" in w and "not set" in w for w in robot.intake.warnings)

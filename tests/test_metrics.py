@@ -55,3 +55,37 @@ def test_no_fractional_terms_means_no_finite_time():
     b = finite_time_bound(BacksteppingGains(k10=2.0, k20=6.0), arm, configurations=[[0, 0]],
                           disturbance_bound=1.0, initial_lyapunov=1.0)
     assert b.kappa2 == 0.0 and np.isinf(b.settling_time) and np.isinf(b.residual)
+
+
+@pytest.fixture(scope="module")
+def short_run():
+    """0.05 s of BC on the paper's arm (Python engine): the run spans 0 to 0.05 s."""
+    from ftc_pin.presets.paper import PAPER_GAINS, paper_robot
+    from ftc_pin.sim.scenario import paper_scenario
+    from ftc_pin.sim.simulator import simulate
+
+    scenario = paper_scenario(duration=0.05, metrics_window=(0.0, 0.05))
+    return simulate(PAPER_GAINS.controller("bc", paper_robot()), scenario, engine="python")
+
+
+@pytest.mark.parametrize("window", [(0.0, 100.0), (0.05, 1.0), (0.0499, 1.0), (10.0, 20.0),
+                                    (-1.0, 0.02), (0.02, 0.0205), (0.03, 0.03)])
+def test_a_window_outside_the_run_or_empty_is_refused_naming_its_span(short_run, window):
+    """Beyond the end, before 0, empty or one sample: one FtcPinError line, never a number."""
+    from ftc_pin.exceptions import FtcPinError
+    from ftc_pin.sim.metrics import run_metrics
+
+    with pytest.raises(FtcPinError, match="the run spans 0 to 0.05 s") as info:
+        run_metrics(short_run, window)
+    assert "\n" not in str(info.value)
+
+
+def test_the_scenarios_own_window_is_cut_to_a_shorter_run(short_run, caplog):
+    """cut_to_run (the commands' scenario window): cut to the run's end, said, and reported."""
+    from ftc_pin.sim.metrics import run_metrics
+
+    whole = run_metrics(short_run, (0.0, 0.05))
+    with caplog.at_level("WARNING", logger="ftc_pin"):
+        cut = run_metrics(short_run, (0.0, 30.0), cut_to_run=True)
+    assert cut.window == (0.0, 0.05) and cut.ise == whole.ise and whole.ise > 0
+    assert any("ends after the run" in r.getMessage() for r in caplog.records)

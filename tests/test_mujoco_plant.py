@@ -253,6 +253,51 @@ def test_an_inertia_no_rigid_body_has_is_refused_in_one_line(tmp_path):
         MujocoPlant.from_robot(robot)
 
 
+def test_a_kept_mimic_joint_is_the_same_independent_joint_in_both_engines():
+    """`--lock none` keeps a <mimic> finger: MuJoCo drops its equality, as Pinocchio's model has none.
+
+    With the equality kept, MuJoCo's accelerations were hundreds of rad/s² off Pinocchio's
+    (another arm); the intake says the mimic is not enforced.
+    """
+    from pathlib import Path
+
+    robot = load_arm(Path(__file__).parent / "fixtures" / "urdf" / "arm_gripper.urdf", lock=["none"])
+    assert "slide_r" in robot.joint_names and "slide_l" in robot.joint_names
+    said = [line for line in robot.intake.lines() if "<mimic>" in line]
+    assert len(said) == 1 and "slide_r" in said[0] and "independent" in said[0]
+    plant = MujocoPlant.from_robot(robot)
+    assert plant.imported.unenforced == ("slide_r",)
+    for q, v, tau in _states(robot, count=5, seed=7):
+        a = robot.forward_dynamics(q, v, tau)
+        np.testing.assert_allclose(plant.forward_dynamics(q, v, tau), a, rtol=1e-9,
+                                   atol=1e-9 * (1 + np.abs(a).max()))
+
+
+@pytest.mark.parametrize("rpy, inertia", [
+    ("0.3 0.2 0.1", 'ixx="0.01" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.03"'),
+    ("1 0.5 0.7", 'ixx="1.3" ixy="0" ixz="0" iyy="2.7" iyz="0" izz="4.0"'),
+    ("3 -1.2 2", 'ixx="0.025" ixy="0.005" ixz="0" iyy="0.025" iyz="0" izz="0.05"'),
+])
+def test_a_thin_plate_in_a_rotated_inertia_frame_is_imported(rpy, inertia, tmp_path):
+    """A + B = C (a thin plate), its inertia frame rotated: MuJoCo's plant is Pinocchio's arm.
+
+    MuJoCo's own eigen-decomposition of the rotated tensor broke the equality by round-off
+    and it refused the link as "no rigid body has them".
+    """
+    old = ('<origin xyz="0.4 0 0" rpy="0 0 0"/>\n      <mass value="1.0"/>\n'
+           '      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>')
+    text = ftc_pin.two_link_urdf().read_text()
+    assert old in text
+    path = tmp_path / "plate.urdf"
+    path.write_text(text.replace(old, f'<origin xyz="0.4 0 0" rpy="{rpy}"/>\n      '
+                                      f'<mass value="1.0"/>\n      <inertia {inertia}/>'))
+    robot = ftc_pin.RobotModel.from_urdf(path, load_visuals=False)
+    plant = MujocoPlant.from_robot(robot)
+    for q, v, _ in _states(robot, count=5, seed=8):
+        np.testing.assert_allclose(plant.mass_matrix(q), robot.mass_matrix(q), atol=1e-9)
+        np.testing.assert_allclose(plant.bias(q, v), robot.nonlinear_effects(q, v), atol=1e-9)
+
+
 def test_the_python_engine_runs_on_the_mujoco_plant(robots, plants):
     """integrator="scenario": MuJoCo's accelerations in the scenario's scheme, Pinocchio's run to 1e-10.
 
@@ -269,6 +314,21 @@ def test_the_python_engine_runs_on_the_mujoco_plant(robots, plants):
     run = ftc_pin.simulate(controller, scenario, plant=plant, engine="python")
     gap = np.abs(run.arrays["q"] - reference.arrays["q"]).max()
     assert 0 < gap < 1e-10, gap      # not the same plant object, yet the same dynamics
+
+
+def test_simulate_takes_a_plant_by_name(robots):
+    """simulate(..., plant="mujoco"): MuJoCo's plant of the controller's arm; a wrong name is one line."""
+    robot = robots["paper"]
+    controller = ftc_pin.PAPER_GAINS.controller("bc", robot)
+    scenario = ftc_pin.paper_scenario(duration=0.05, metrics_window=(0.0, 0.05))
+    on_mujoco = ftc_pin.simulate(controller, scenario, plant="mujoco", engine="python")
+    on_pinocchio = ftc_pin.simulate(controller, scenario, plant="pinocchio", engine="python")
+    assert on_mujoco.metadata["plant"]["engine"] == "mujoco"
+    assert on_pinocchio.metadata["plant"] == {"engine": "pinocchio"}
+    assert 0 < np.abs(on_mujoco.arrays["q"] - on_pinocchio.arrays["q"]).max() < 1e-3
+    for bad in ("bullet", 3.0):
+        with pytest.raises(FtcPinError, match="MujocoPlant.from_robot"):
+            ftc_pin.simulate(controller, scenario, plant=bad, engine="python")
 
 
 def test_a_plant_pickles(robots, plants):

@@ -65,6 +65,7 @@ def test_armature_the_controller_does_not_know_widens_the_gap():
     assert gaps[1] > 10 * gaps[0], gaps
 
 
+@pytest.mark.parity
 @pytest.mark.parametrize("integrator", ["implicitfast", "scenario"])
 def test_the_compiled_engine_drives_mujoco_bit_for_bit_as_the_python_one(integrator):
     """numba calls libmujoco (mj_forward, mj_step, mj_jac) on the plant's own MjData: the same
@@ -99,3 +100,22 @@ def test_a_campaign_runs_on_the_mujoco_plant_and_says_so(tmp_path):
     for a, b in zip(rows, ref):
         assert a["ise"] != b["ise"]
         assert abs(a["ise"] - b["ise"]) < 0.2 * b["ise"] + 1e-9
+
+
+def test_metrics_json_names_the_plant_and_its_options(tmp_path):
+    """`simulate --plant mujoco ...`: metrics.json says "mujoco" and every option; else "pinocchio"."""
+    import json
+
+    from ftc_pin.cli.app import main
+
+    base = ["simulate", "--urdf", str(ftc_pin.two_link_urdf()), "--duration", "0.05",
+            "--controller", "bc", "--engine", "python", "-q"]
+    assert main([*base, "--plant", "mujoco", "--mujoco-integrator", "rk4", "--armature", "0.1",
+                 "--joint-damping", "0.2", "--enforce-ranges", "--out", str(tmp_path / "mj")]) == 0
+    assert main([*base, "--out", str(tmp_path / "pin")]) == 0
+    on_mujoco = json.loads((tmp_path / "mj" / "metrics.json").read_text())
+    on_pinocchio = json.loads((tmp_path / "pin" / "metrics.json").read_text())
+    assert on_mujoco["plant"] == "mujoco" and on_pinocchio["plant"] == "pinocchio"
+    settings = on_mujoco["plant_settings"]
+    assert (settings["integrator"], settings["armature"], settings["damping"],
+            settings["enforce_ranges"], settings["timestep"]) == ("rk4", 0.1, 0.2, True, 0.001)

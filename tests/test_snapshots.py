@@ -219,6 +219,7 @@ def test_dae_trimesh_returns_empty_falls_back_to_pinocchio_loader(tmp_path):
 # ----------------------------------------------------------------------------- rendering
 
 
+@pytest.mark.slow
 @pytest.mark.render
 def test_png_has_requested_size_and_shows_the_arm(ur5_render):
     """The PNG written has the requested size, and the arm covers part of the image."""
@@ -294,6 +295,7 @@ def mesh_coverage(img, robot, q, camera) -> float:
     return float(grown[px[:, 1], px[:, 0]].mean())
 
 
+@pytest.mark.slow
 @pytest.mark.render
 def test_ur5_shows_its_meshes(ur5, ur5_render):
     """The UR5 image covers the silhouette of its meshes (a stick figure at the same camera
@@ -309,6 +311,7 @@ def test_ur5_shows_its_meshes(ur5, ur5_render):
     assert shading_levels(img) > 60
 
 
+@pytest.mark.slow
 @pytest.mark.render
 def test_panda_shows_its_meshes(browser):
     """The Panda image covers the silhouette of its meshes, mostly white shaded shells with
@@ -323,6 +326,7 @@ def test_panda_shows_its_meshes(browser):
     assert shading_levels(img) > 60
 
 
+@pytest.mark.slow
 @pytest.mark.render
 def test_two_link_arm_draws_links_and_point_masses(browser, tmp_path):
     """The point-mass 2-link URDF (no visual geometry) is drawn with cylinders and spheres:
@@ -354,6 +358,7 @@ def test_closed_form_two_link_is_drawn_with_its_own_lengths():
     assert drawn.visual_model is None or drawn.visual_model.ngeoms == 0
 
 
+@pytest.mark.slow
 @pytest.mark.render
 def test_replay_html_is_self_contained(browser, ur5, tmp_path):
     """replay.html references nothing remote and, loaded with the network blocked, shows the
@@ -372,6 +377,7 @@ def test_replay_html_is_self_contained(browser, ur5, tmp_path):
     assert foreground(img).mean() > 0.02
 
 
+@pytest.mark.slow
 @pytest.mark.render
 def test_a_page_that_reaches_the_network_is_refused(browser, tmp_path):
     """render_html(offline=True) raises RenderError naming the remote URL when the page asks
@@ -397,6 +403,7 @@ def short_two_link_run(duration: float = 3.0):
 STAGES = (Stage(0.0, "stage 1"), Stage(1.0, "stage 2"), Stage(2.0, "stage 3"))
 
 
+@pytest.mark.slow
 @pytest.mark.render
 def test_run_snapshots_write_key_moments_sheet_and_replay(browser, tmp_path):
     """write_run_snapshots renders start, stage starts and end, a contact sheet and

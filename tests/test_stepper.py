@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import ftc_pin
-from ftc_pin.exceptions import InvalidParameter, InvalidType
+from ftc_pin.exceptions import FtcPinError, InvalidParameter, InvalidState, InvalidType
 from ftc_pin.sim.stepper import ControllerStepper
 
 
@@ -18,6 +18,7 @@ def sampled_run(two_link_urdf_model):
     return controller, scenario, result
 
 
+@pytest.mark.parity
 @pytest.mark.parametrize("engine", ["compiled", "python"])
 def test_stepping_with_the_simulators_states_gives_its_commands_bit_for_bit(sampled_run,
                                                                             engine):
@@ -83,3 +84,86 @@ def test_the_step_api_diagnoses_and_accommodates_as_the_simulator(two_link_urdf_
     now = stepper.diagnosis
     assert set(now) == {"joint1", "joint2"}
     assert all(abs(d["effectiveness"] - 0.6) < 0.01 for d in now.values()), now
+
+
+def _one_line(info) -> str:
+    message = str(info.value)
+    assert "\n" not in message and isinstance(info.value, FtcPinError)
+    return message
+
+
+def test_times_that_repeat_go_back_or_skip_periods_are_refused(two_link_urdf_model):
+    """Each call advances the ESO by one period: a repeated time, one going back, and calls
+    every 10 ms on a 1 ms scenario (a 100 Hz loop) were taken, the ESO a period per call. Each
+    is refused in one line (the period and how to set it), and nothing has advanced: the next
+    period's call gives what an unbroken sequence gives."""
+    controller = ftc_pin.PAPER_GAINS.controller("ftbceso", two_link_urdf_model)
+    scenario = ftc_pin.paper_scenario(duration=0.05)
+    q, v = scenario.initial_state(two_link_urdf_model)
+    stepper = ControllerStepper(controller, scenario, engine="python")
+    stepper.step(0.0, q, v)
+    stepper.step(0.001, q, v)
+    with pytest.raises(InvalidParameter, match="not after the last call") as info:
+        stepper.step(0.001, q, v)
+    _one_line(info)
+    with pytest.raises(InvalidParameter, match="not after the last call"):
+        stepper.step(0.0, q, v)
+    with pytest.raises(InvalidParameter, match="9 periods after") as info:
+        stepper.step(0.01, q, v)
+    assert "dt = 0.001 s" in _one_line(info) and "paper_scenario(dt=" in str(info.value)
+    u = stepper.step(0.002, q, v)
+    again = ControllerStepper(controller, scenario, engine="python")
+    for t in (0.0, 0.001):
+        again.step(t, q, v)
+    assert np.array_equal(u, again.step(0.002, q, v))
+    stepper.reset()                     # a fresh start may begin anywhere on the grid
+    stepper.step(0.0, q, v)
+
+
+@pytest.mark.parametrize("t", [float("nan"), float("inf"), -float("inf")])
+def test_a_time_that_is_not_finite_is_refused(sampled_run, t):
+    """step(nan) raised ValueError, step(inf) OverflowError (from int(round(t / dt)))."""
+    controller, scenario, _ = sampled_run
+    stepper = ControllerStepper(controller, scenario, engine="python")
+    with pytest.raises(InvalidState, match="finite") as info:
+        stepper.step(t, np.zeros(2), np.zeros(2))
+    _one_line(info)
+
+
+def test_a_continuous_joints_cos_sin_off_the_unit_circle_is_refused(tmp_path):
+    """(cos θ, sin θ) = (0, 0) or (0.5, 0.5) was taken and the command saturated; refused in one
+    line. A pair within 1e-6 of the unit circle is put on it: the command of θ itself."""
+    from pathlib import Path
+
+    text = Path(ftc_pin.two_link_urdf()).read_text().replace(
+        'name="joint2" type="revolute"', 'name="joint2" type="continuous"')
+    (tmp_path / "cont.urdf").write_text(text)
+    arm = ftc_pin.RobotModel.from_urdf(tmp_path / "cont.urdf")
+    assert (arm.nq, arm.nv) == (3, 2)
+    controller = ftc_pin.PAPER_GAINS.controller("ftbceso", arm)
+    scenario = ftc_pin.paper_scenario(duration=0.05)
+    q, v = scenario.initial_state(arm)
+    for bad in ((0.0, 0.0), (0.5, 0.5)):
+        stepper = ControllerStepper(controller, scenario, engine="python")
+        with pytest.raises(InvalidState, match="joint2.*unit circle") as info:
+            stepper.step(0.0, [q[0], *bad], v)
+        _one_line(info)
+    near = ControllerStepper(controller, scenario, engine="python")
+    exact = ControllerStepper(controller, scenario, engine="python")
+    u_near = near.step(0.0, [q[0], q[1] * (1 + 5e-7), q[2] * (1 + 5e-7)], v)
+    np.testing.assert_allclose(u_near, exact.step(0.0, q, v), rtol=1e-12)
+
+
+def test_accommodation_without_the_diagnoser_is_refused(sampled_run, two_link_urdf_model):
+    """The step API took an accommodating controller with the diagnoser off (nothing
+    accommodated); refused in one line, as simulate() and the command line refuse it."""
+    from ftc_pin.control.recovery import Recovery
+    from ftc_pin.sim.diagnosis import DiagnosisSettings
+
+    _, scenario, _ = sampled_run
+    controller = ftc_pin.PAPER_GAINS.controller("ftbceso", two_link_urdf_model,
+                                                recovery=Recovery.accommodating())
+    with pytest.raises(InvalidParameter, match="not both") as info:
+        ControllerStepper(controller, scenario, engine="python",
+                          diagnosis=DiagnosisSettings(enabled=False))
+    assert "DiagnosisSettings(enabled=False)" in _one_line(info)

@@ -68,3 +68,33 @@ def test_every_controller_and_the_mujoco_plant_in_one_row():
     assert 0.0 < row["mujoco_gap_rms"] < 1e-3
     table = markdown([row])
     assert "MuJoCo gap [rad]" in table and f"ISE {kinds[-1].upper()}" in table
+
+
+def test_a_survey_on_mujoco_that_mujoco_did_not_import_is_not_ok(tmp_path, capsys):
+    """`survey --plant mujoco` on an arm MuJoCo refuses: the row is not "ok", the summary counts
+    it as not imported, and the survey exits 1 saying none ran on MuJoCo."""
+    refused = str(FIXTURES / "mujoco_refused_inertia.urdf")
+    argv = ["survey", refused, "--plant", "mujoco", "--duration", "0.3", "--engine", "python",
+            "--out", str(tmp_path / "one"), "-q"]
+    assert main(argv) == 1
+    captured = capsys.readouterr()
+    assert "0/1 arms ok (on Pinocchio and MuJoCo), 0 refused at load, 1 not imported by MuJoCo" \
+        in captured.out
+    err = [ln for ln in captured.err.splitlines() if ln.strip()]
+    assert len(err) == 1 and "none of the 1 arms ran on the MuJoCo plant" in err[0]
+    assert "A + B >= C" in err[0]
+    with open(tmp_path / "one" / "survey.csv") as fh:
+        (row,) = list(csv.DictReader(fh))
+    assert row["status"].startswith("not run on MuJoCo (not imported: No MuJoCo plant")
+
+
+def test_a_survey_on_mujoco_counts_the_arms_mujoco_did_not_import(tmp_path, capsys):
+    """One arm MuJoCo refuses beside the paper's, which it imports: 1/2 ok, exit 1 naming it."""
+    refused = str(FIXTURES / "mujoco_refused_inertia.urdf")
+    argv = ["survey", refused, str(ftc_pin.two_link_urdf()), "--plant", "mujoco", "--duration",
+            "0.3", "--engine", "python", "--out", str(tmp_path / "two"), "-q"]
+    assert main(argv) == 1
+    captured = capsys.readouterr()
+    assert "1/2 arms ok (on Pinocchio and MuJoCo), 0 refused at load, 1 not imported" in captured.out
+    assert "1 of 2 did not run on the MuJoCo plant asked for (not imported: " \
+           "mujoco_refused_inertia)" in captured.err

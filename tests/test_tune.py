@@ -90,3 +90,24 @@ def test_cli_tune_writes_loadable_gains(tmp_path):
     summary = json.loads(out.with_suffix(".json").read_text())
     assert summary["controller"] == "bc" and summary["gains"] == gains.as_dict()
     assert summary["objective"] <= summary["base_objective"]
+
+
+@pytest.mark.parametrize("kwargs, needle", [
+    ({"space": []}, "space is empty"), ({"space": ()}, "space is empty"),
+    ({"space": "kp"}, "TuningVariable"), ({"generations": 0.5}, "generations"),
+    ({"generations": 2.5}, "generations"), ({"generations": -1}, "generations"),
+    ({"popsize": 1.5}, "popsize"), ({"popsize": 0}, "popsize"),
+])
+def test_bad_tuning_arguments_are_one_line_before_any_run(kwargs, needle, monkeypatch):
+    """An empty space or a fractional generation count: an FtcPinError, no SciPy error, no run."""
+    from ftc_pin.exceptions import FtcPinError
+    from ftc_pin.studies import tune as tune_module
+
+    def no_run(task):
+        raise AssertionError("a candidate ran")
+
+    monkeypatch.setattr(tune_module, "_evaluate", no_run)
+    tiny = paper_scenario(duration=0.05, metrics_window=(0.0, 0.05))
+    arguments = {"controller": "bc", "generations": 1, "popsize": 1, **kwargs}
+    with pytest.raises(FtcPinError, match=needle):
+        tune(RobotSource("paper"), tiny, PAPER_GAINS, **arguments)

@@ -23,7 +23,8 @@ with every controller of the campaign (paired comparison); one *row* per run:
 **Magnitude.** ``fault_magnitude`` m ∈ [0, 1] is one severity scale for every
 fault kind: loss of effectiveness α = 1 − m; bias ũ = ±m · ``bias_scale``
 (per joint); lock-in-place, float and hard-over (±u_m) last m ·
-``transient_duration`` seconds from their onset.
+``transient_duration`` seconds from their onset, and at least one control period dt
+(a shorter fault could fall between two control samples and never act).
 
 Each run is one compiled :func:`~ftc_pin.sim.simulator.simulate` (a lockstep
 batch of runs measured 0.84–0.89× its speed and was removed); ``batch_size``
@@ -63,7 +64,7 @@ from ftc_pin.campaign.table import (
 )
 from ftc_pin.control.backstepping import PAPER_CONTROLLERS
 from ftc_pin.control.gains import GainSet
-from ftc_pin.control.recovery import Recovery
+from ftc_pin.control.recovery import Recovery, check_accommodation
 from ftc_pin.control.registry import controller_names, import_laws, law_modules
 from ftc_pin.exceptions import InvalidParameter, InvalidType, ResourceLimit
 from ftc_pin.plant.disturbances import ExternalForce
@@ -163,9 +164,7 @@ class Campaign:
         if self.implicit_fractional is not None and not isinstance(self.implicit_fractional, bool):
             raise InvalidType(f"implicit_fractional must be True, False or None, got "
                               f"{self.implicit_fractional!r}.")
-        if self.accommodate and not self.diagnose:
-            raise InvalidParameter("accommodation acts on the diagnoser's findings: give "
-                                   "accommodate or diagnose=False, not both.")
+        check_accommodation(self.accommodate, self.diagnose, ("accommodate", "diagnose=False"))
         object.__setattr__(self, "runs", int(self.runs))
         object.__setattr__(self, "seed", int(self.seed))
         object.__setattr__(self, "batch_size", int(self.batch_size))
@@ -181,6 +180,9 @@ class Campaign:
         Defaults: for the paper's arm, :func:`~ftc_pin.sim.scenario.paper_scenario`
         and :data:`~ftc_pin.presets.paper.PAPER_GAINS`; otherwise
         :func:`~ftc_pin.presets.arms.default_scenario` and :func:`~ftc_pin.presets.arms.default_gains`.
+        Each run carries its sampled fault; the base scenario's own faults are dropped, or
+        applied in every run besides the sampled one with ``spec.keep_base_faults``
+        (:attr:`fixed_faults`, listed in :meth:`describe`).
         """
         model = robot.load()
         if scenario is None:
@@ -240,19 +242,29 @@ class Campaign:
             scale = scales[j] if len(scales) > 1 else scales[0]
             value = direction * m * scale
         elif kind in ("lock_in_place", "float", "hard_over"):
-            end = math.inf if permanent else onset + m * sp.transient_duration
+            # at least one control period: a shorter window could fall between two samples
+            end = (math.inf if permanent
+                   else onset + max(m * sp.transient_duration, self.scenario.dt))
             value = direction if kind == "hard_over" else 0.0
         if kind == "none":
             onset, m = 0.0, 0.0
         return Sample(int(sample_id), kind, joint, onset, end, m, value, direction, payload,
                       force, force_onset, e0, permanent)
 
+    @property
+    def fixed_faults(self) -> tuple:
+        """The faults every run carries besides its sampled one.
+
+        The base scenario's faults when ``spec.keep_base_faults``, else none (they are dropped).
+        """
+        return tuple(self.scenario.faults) if self.spec.keep_base_faults else ()
+
     def scenario_for(self, sample: Sample, robot) -> Scenario:
-        """The base scenario with the sample's fault, force and initial error."""
+        """The base scenario with the sample's fault (after :attr:`fixed_faults`), force, error."""
         base = self.scenario
         names = list(robot.joint_names)
         joints = None if sample.fault_joint == "all" else (sample.fault_joint,)
-        faults = tuple(base.faults) if self.spec.keep_base_faults else ()
+        faults = self.fixed_faults
         kind = sample.fault_kind
         end = sample.fault_end
         if kind != "none" and end > sample.fault_onset:
@@ -283,6 +295,23 @@ class Campaign:
             offset0 = np.asarray(base.initial_offset)
         return dataclasses.replace(base, faults=faults, external_force=force,
                                    initial_offset=offset0 + np.asarray(sample.initial_error))
+
+    def check_plants(self) -> None:
+        """Build the plant of every payload the campaign samples once, before any sample runs.
+
+        On the MuJoCo plant (``mujoco``) an arm MuJoCo cannot import would otherwise make
+        every sample an "error" row; the plants built here are cached for the runs of this
+        process. Pinocchio's payload plants are left to the runs (they cannot be refused).
+
+        Raises:
+            MujocoImportError: MuJoCo cannot import the arm (or its import with a sampled
+                payload); the message names the arm and MuJoCo's reason.
+            MissingDependency: mujoco is not installed.
+        """
+        if self.mujoco is None:
+            return
+        for payload in dict.fromkeys(cast(tuple[float, ...], self.spec.payloads)):
+            self.robot.plant(float(payload), self.mujoco)
 
     # ---------------------------------------------------------------- rows
     def columns(self) -> list[str]:
@@ -389,13 +418,19 @@ class Campaign:
 
     # ------------------------------------------------------------ identity
     def describe(self) -> dict:
-        """A JSON-friendly description; its hash identifies the campaign's table."""
-        sc = self.scenario
+        """A JSON-friendly description; its hash identifies the campaign's table.
+
+        ``fixed_faults`` lists the faults every run carries besides its sampled one, and the
+        scenario's ``repr`` is the base scenario with exactly those faults: a base fault the
+        campaign drops is not described as if it acted.
+        """
+        sc = dataclasses.replace(self.scenario, faults=self.fixed_faults)
         return {
             "robot": dataclasses.asdict(self.robot),
             "controllers": list(self.controllers), "runs": self.runs, "seed": self.seed,
             "joint_names": list(self.joint_names),
             "spec": self.spec.as_dict(), "gains": self.gains.as_dict(),
+            "fixed_faults": [_fault_repr(f) for f in self.fixed_faults],
             **({"accommodate": True} if self.accommodate else {}),
             "recovery": self.recovery().as_dict(),
             **({"diagnose": False} if not self.diagnose else {}),
@@ -427,6 +462,11 @@ _FAILED_COUNTS = {"funnel_violations": 0, "funnel_violation_samples": 0, "satura
 
 def _failed_metrics() -> dict:
     return {c: _FAILED_COUNTS.get(c, math.inf) for c in METRIC_COLUMNS}
+
+
+def _fault_repr(fault) -> str:
+    with np.printoptions(precision=17, threshold=1000000):
+        return repr(fault)
 
 
 def _scenario_repr(sc: Scenario) -> str:

@@ -135,8 +135,11 @@ def run_campaign(campaign: Campaign, out_dir, *, workers: int = 1, scheduler: st
     Raises:
         CampaignError: DIR holds a different campaign, an option needs a missing
             package (checked before any run), or no scheduler answers.
+        MujocoImportError: on the MuJoCo plant, MuJoCo cannot import the arm (checked
+            before any file is written or any sample runs: :meth:`Campaign.check_plants`).
     """
     check_run_options(parquet=parquet, scheduler=scheduler if client is None else None)
+    campaign.check_plants()     # an arm MuJoCo cannot import is refused before any file or run
     if workers > 1 and scheduler is None and client is None:
         prestart_pool()         # a fork server (if one is needed) warms up while this sets up
     start = time.perf_counter()

@@ -44,7 +44,7 @@ class CampaignSpec:
         bias_scale: ũ at magnitude 1 [N·m], scalar or per joint; None = twice the
             base scenario's bias fault if it has one, else 10 % of u_m.
         transient_duration: duration of a lock-in-place, float or hard-over
-            fault at magnitude 1 [s].
+            fault at magnitude 1 [s] (a sampled one lasts at least the scenario's dt).
         payloads: payload masses to choose from [kg] (model mismatch: the plant
             carries it, the controller's model does not); None = (0, ½, 1) × the
             arm's rated payload. A short list keeps lockstep batches wide: runs
@@ -56,7 +56,11 @@ class CampaignSpec:
         initial_error: half-width of a uniform per-joint perturbation of the
             base initial offset [rad] (runs whose e1(0) leaves the funnel are
             "error" rows: Remark 2).
-        keep_base_faults: also keep the base scenario's faults.
+        keep_base_faults: apply the base scenario's faults in every run, in addition to
+            the sampled fault (False: they are dropped, and each run has only its sampled
+            fault). ``ftc-pin campaign``/``tune --controllers`` set it when the
+            ``--scenario`` file has ``[[faults]]``. The ``fault_*`` and ``diag_*`` columns
+            describe and score the sampled fault only.
     """
 
     fault_kinds: tuple[str, ...] = tuple(FAULT_KINDS)

@@ -67,14 +67,15 @@ def _version() -> str:
 
 def cmd_dynamics(args) -> int:
     """``ftc-pin dynamics``: M(q), C(q, v), G(q) of an arm at one state."""
-    from ftc_pin.cli.args import configuration, robot_from_args
+    from ftc_pin.cli.args import configuration, require_finite, robot_from_args
 
     robot, _ = robot_from_args(args)
     q = configuration(robot, args.q) if args.q is not None else np.asarray(robot.home)
     v = np.asarray(args.v if args.v is not None else [0.0] * robot.nv, dtype=float)
-    if v.shape != (robot.nv,) or not np.all(np.isfinite(v)):
-        raise InvalidParameter(f"--v needs {robot.nv} finite numbers for {robot.name} "
+    if v.shape != (robot.nv,):
+        raise InvalidParameter(f"--v needs {robot.nv} numbers for {robot.name} "
                                f"(nv = {robot.nv}), got {v.size}.")
+    require_finite("--v", v, tuple(robot.joint_names))
     np.set_printoptions(precision=6, suppress=True, linewidth=120)
     print(f"robot: {robot.name}  nq={robot.nq} nv={robot.nv}  end-effector: {robot.end_effector}")
     print("joints:", ", ".join(robot.joint_names))

@@ -12,7 +12,7 @@ import argparse
 import importlib.util
 import logging
 import os
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -135,24 +135,53 @@ def add_lock_and_ee(parser, note: str = "") -> None:
                         help="end-effector frame (default: a tool frame)" + note)
 
 
+#: the MuJoCo plant's options of :func:`add_plant_arguments`: (dest, flag, default)
+MUJOCO_OPTIONS = (("mujoco_integrator", "--mujoco-integrator", "implicitfast"),
+                  ("armature", "--armature", 0.0), ("joint_damping", "--joint-damping", 0.0),
+                  ("enforce_ranges", "--enforce-ranges", False))
+
+
 def add_plant_arguments(parser) -> None:
-    """--plant and the MuJoCo plant's options: which physics engine simulates the arm."""
+    """--plant and the MuJoCo plant's options: which physics engine simulates the arm.
+
+    The MuJoCo options default to None (not given), so that :func:`check_plant_arguments`
+    can refuse them without ``--plant mujoco``; :func:`mujoco_options_from_args` fills in
+    the defaults of :data:`MUJOCO_OPTIONS`.
+    """
     parser.add_argument("--plant", choices=("pinocchio", "mujoco"), default="pinocchio",
                         help="the simulated plant: Pinocchio's ABA on the URDF (default; the "
                              "controller's own model) or MuJoCo compiled from the same URDF "
                              "(survey: FTBCESO on MuJoCo too, beside Pinocchio)")
-    parser.add_argument("--mujoco-integrator", default="implicitfast",
+    parser.add_argument("--mujoco-integrator", default=None,
                         choices=("implicitfast", "rk4", "euler", "scenario"),
                         help="MuJoCo plant: its own integrator (default implicitfast; rk4 the "
                              "reference) or 'scenario' (its accelerations in the scenario's "
-                             "Runge-Kutta scheme, as the Pinocchio plant)")
-    parser.add_argument("--armature", type=nonnegative_float, default=0.0, metavar="KGM2",
+                             "Runge-Kutta scheme, as the Pinocchio plant); with --plant mujoco")
+    parser.add_argument("--armature", type=nonnegative_float, default=None, metavar="KGM2",
                         help="MuJoCo plant: rotor inertia on every joint [kg m^2] the controller "
-                             "does not know (default 0)")
-    parser.add_argument("--joint-damping", type=nonnegative_float, default=0.0, metavar="NMS",
-                        help="MuJoCo plant: viscous joint damping [N m s/rad] (default 0)")
-    parser.add_argument("--enforce-ranges", action="store_true",
-                        help="MuJoCo plant: enforce the URDF's joint ranges")
+                             "does not know (default 0); with --plant mujoco")
+    parser.add_argument("--joint-damping", type=nonnegative_float, default=None, metavar="NMS",
+                        help="MuJoCo plant: viscous joint damping [N m s/rad] (default 0); with "
+                             "--plant mujoco")
+    parser.add_argument("--enforce-ranges", action="store_const", const=True, default=None,
+                        help="MuJoCo plant: enforce the URDF's joint ranges; with --plant mujoco")
+
+
+def check_plant_arguments(args) -> None:
+    """Refuse the MuJoCo plant's options without ``--plant mujoco`` (they would be ignored).
+
+    Raises:
+        UsageError: an option of :data:`MUJOCO_OPTIONS` given with the Pinocchio plant.
+    """
+    from ftc_pin.exceptions import UsageError
+
+    if getattr(args, "plant", "pinocchio") == "mujoco":
+        return
+    given = [flag for dest, flag, _ in MUJOCO_OPTIONS if getattr(args, dest, None) is not None]
+    if given:
+        raise UsageError(f"{', '.join(given)} {'sets' if len(given) == 1 else 'set'} the MuJoCo "
+                         "plant, which runs only with --plant mujoco: add --plant mujoco, or drop "
+                         f"{'it' if len(given) == 1 else 'them'}.")
 
 
 def plant_from_args(args, robot, payload: float | None = None):
@@ -169,13 +198,20 @@ def plant_from_args(args, robot, payload: float | None = None):
 
 
 def mujoco_options_from_args(args):
-    """The MuJoCo plant's options of :func:`add_plant_arguments`, or None for Pinocchio's plant."""
+    """The MuJoCo plant's options of :func:`add_plant_arguments`, or None for Pinocchio's plant.
+
+    Raises:
+        UsageError: a MuJoCo option without ``--plant mujoco`` (:func:`check_plant_arguments`).
+    """
+    check_plant_arguments(args)
     if getattr(args, "plant", "pinocchio") != "mujoco":
         return None
     from ftc_pin.plant.mujoco_plant import MujocoOptions
 
-    return MujocoOptions(integrator=args.mujoco_integrator, armature=args.armature,
-                         damping=args.joint_damping, enforce_ranges=args.enforce_ranges)
+    value = {dest: (default if getattr(args, dest, None) is None else getattr(args, dest))
+             for dest, _, default in MUJOCO_OPTIONS}
+    return MujocoOptions(integrator=value["mujoco_integrator"], armature=value["armature"],
+                         damping=value["joint_damping"], enforce_ranges=value["enforce_ranges"])
 
 
 def robot_from_args(args, *, load_visuals: bool = False):
@@ -185,6 +221,27 @@ def robot_from_args(args, *, load_visuals: bool = False):
     lock = None if args.lock is None else list(names("--lock", args.lock))
     return load_robot(args.urdf, args.robot, lock=lock, ee=args.ee,
                       load_visuals=load_visuals, effort_limit=getattr(args, "effort_limit", None))
+
+
+def require_finite(option: str, values, labels: Sequence[str] = ()) -> None:
+    """Refuse ``values`` (numbers of one option) unless each is finite, naming the first that is not.
+
+    Args:
+        option: the option, for the message ("--v").
+        values: the numbers given (already the right count).
+        labels: what each value is (joint names), shown beside its position when given.
+
+    Raises:
+        InvalidParameter: "--v: value 2 of 2 (joint2) is inf; ..." for the first non-finite one.
+    """
+    arr = np.asarray(values, dtype=float).reshape(-1)
+    bad = np.flatnonzero(~np.isfinite(arr))
+    if bad.size:
+        i = int(bad[0])
+        what = f" ({labels[i]})" if len(labels) == arr.size else ""
+        more = f" (and {bad.size - 1} more)" if bad.size > 1 else ""
+        raise InvalidParameter(f"{option}: value {i + 1} of {arr.size}{what} is {arr[i]}{more}; "
+                               "every value must be a finite number.")
 
 
 def configuration(robot, values, option: str = "--q") -> np.ndarray:
@@ -198,8 +255,7 @@ def configuration(robot, values, option: str = "--q") -> np.ndarray:
     if q.shape != (robot.nq,):
         raise InvalidParameter(f"{option} needs {robot.nq} numbers for {robot.name} "
                                f"(nq = {robot.nq}), got {q.size}.")
-    if not np.all(np.isfinite(q)):
-        raise InvalidParameter(f"{option} must be finite numbers, got {q}.")
+    require_finite(option, q)
     model: Any = getattr(robot, "model", None)
     for joint in (model.joints[1:] if model is not None else ()):
         if joint.nq == 2 and joint.nv == 1:   # continuous (unbounded revolute): (cos θ, sin θ)

@@ -17,6 +17,7 @@ from ftc_pin.cli.args import (
     add_lock_and_ee,
     add_plant_arguments,
     bounded_int,
+    check_plant_arguments,
     check_run_memory,
     controller_list,
     finite_float,
@@ -54,7 +55,11 @@ def add_arm_arguments(p) -> None:
                    help="saturation for every joint when the URDF has no effort limits "
                         "(not with --paper: its u_m is 100 N·m)")
     p.add_argument("--scenario", metavar="FILE.toml",
-                   help="override scenario fields and [gains] (e.g. the output of ftc-pin tune)")
+                   help="override scenario fields and [gains] (e.g. the output of ftc-pin "
+                        "tune); in a campaign (and tune --controllers) the file's [[faults]] "
+                        "act in every run in addition to each sample's fault (with "
+                        "--fault-kinds none: they are the only faults); without [[faults]] a "
+                        "run has only its sampled fault")
 
 
 def arm_from_args(args):
@@ -103,6 +108,34 @@ def arm_from_args(args):
     return source, model, scenario, gains
 
 
+def file_faults(args) -> bool:
+    """Whether the ``--scenario`` file sets ``faults``: then a campaign's runs keep them.
+
+    A campaign samples one fault per run and drops the base scenario's faults (the arm's
+    preset ones); faults the user wrote into the file are applied in every run in addition
+    to the sampled one (:attr:`~ftc_pin.campaign.spec.CampaignSpec.keep_base_faults`).
+    """
+    from ftc_pin.sim.scenario_file import read_scenario_file
+
+    return args.scenario is not None and "faults" in read_scenario_file(args.scenario)
+
+
+def fixed_faults_note(scenario, args) -> None:
+    """Print which of the file's faults act in every run (nothing when it sets none)."""
+    if file_faults(args) and scenario.faults:
+        listed = "; ".join(_fault_text(f) for f in scenario.faults)
+        print(f"every run also carries the {len(scenario.faults)} fault(s) of {args.scenario}: "
+              f"{listed}", flush=True)
+
+
+def _fault_text(fault) -> str:
+    from ftc_pin.plant.actuators import FAULT_KINDS
+
+    kind = next((k for k, cls in FAULT_KINDS.items() if type(fault) is cls), type(fault).__name__)
+    joints = "every joint" if fault.joints is None else ", ".join(fault.joints)
+    return f"{kind} on {joints}, {fault.onset:g}-{fault.end:g} s"
+
+
 def check_scheduler(address: str | None) -> None:
     """--scheduler: needs dask.distributed and an address such as tcp://HOST:PORT."""
     if address is None:
@@ -120,14 +153,15 @@ def cmd_campaign(args) -> int:
     """``ftc-pin campaign``: output folder, options and dependencies checked before any run."""
     from ftc_pin._outputs import OutputFolder
     from ftc_pin.campaign.run import CAMPAIGN_FILES
+    from ftc_pin.control.recovery import check_accommodation
 
+    check_plant_arguments(args)
     # a campaign resumes in its own folder; a file there it did not write is refused
     folder = OutputFolder(args.out, command="campaign", names=CAMPAIGN_FILES, resume=True)
     if args.parquet:
         require_module("pyarrow", "--parquet", "parquet")
-    if args.accommodate and args.no_diagnosis:
-        raise UsageError("--accommodate acts on the fault diagnoser's findings: give "
-                         "--accommodate or --no-diagnosis, not both.")
+    check_accommodation(args.accommodate, not args.no_diagnosis,
+                        ("--accommodate", "--no-diagnosis"), UsageError)
     check_scheduler(args.scheduler)
     if args.workers > 1 and args.scheduler is None:
         from ftc_pin.campaign.executors import prestart_pool
@@ -147,6 +181,8 @@ def cmd_campaign(args) -> int:
         spec_kw["payloads"] = tuple(args.payloads)
     if args.initial_error is not None:
         spec_kw["initial_error"] = args.initial_error
+    if file_faults(args):       # the user's faults act in every run (file_faults)
+        spec_kw["keep_base_faults"] = True
     spec = CampaignSpec(fault_joints=args.fault_joints, **spec_kw)
     campaign = Campaign.create(source, scenario=scenario, gains=gains, spec=spec,
                                controllers=tuple(dict.fromkeys(
@@ -156,12 +192,14 @@ def cmd_campaign(args) -> int:
                                batch_size=args.batch_size, accommodate=args.accommodate,
                                diagnose=not args.no_diagnosis,
                                implicit_fractional=fractional_choice(args))
+    campaign.check_plants()     # MuJoCo refuses the arm: one line (exit 2), before any run
     where = (f"Dask scheduler {args.scheduler}" if args.scheduler
              else f"{args.workers} local worker processes" if args.workers > 1
              else "this process")
     print(f"campaign: {model.name}, {campaign.runs} samples × {len(campaign.controllers)} "
           f"controllers, {scenario.duration:g} s each, seed {campaign.seed}, on {where} "
           f"-> {args.out}/runs.csv", flush=True)
+    fixed_faults_note(scenario, args)
     with folder:
         result = run_campaign(campaign, folder.path, workers=args.workers,
                               scheduler=args.scheduler, progress=not args.quiet,

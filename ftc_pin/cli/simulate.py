@@ -11,6 +11,7 @@ from ftc_pin.cli.args import (
     add_fractional,
     add_lock_and_ee,
     add_plant_arguments,
+    check_plant_arguments,
     check_run_memory,
     controller_list,
     fractional_choice,
@@ -67,6 +68,7 @@ def cmd_simulate(args) -> int:
     from ftc_pin.cli.progress import Progress
     from ftc_pin.sim.scenario_file import load_scenario_file
 
+    check_plant_arguments(args)
     kinds = PAPER_CONTROLLERS if args.controller is None else args.controller
     names, patterns = run_files(kinds, snapshots=args.snapshots)
     folder = OutputFolder(args.out, command="simulate", names=names, patterns=patterns,
@@ -96,7 +98,7 @@ def cmd_simulate(args) -> int:
         plant = with_payload(robot, args.payload)
     if plant is not None:
         print(f"plant: {plant.name} ({plant.total_mass:.3f} kg"
-              f"{', MuJoCo ' + args.mujoco_integrator if args.plant == 'mujoco' else ''}) vs "
+              f"{', MuJoCo ' + plant.options.integrator if args.plant == 'mujoco' else ''}) vs "
               f"controller model {robot.name} ({robot.total_mass:.3f} kg)")
     start = time.perf_counter()
     if args.strict and (args.accommodate or args.fractional == "implicit"):

@@ -25,7 +25,7 @@ def cmd_snapshot(args) -> int:
     """``ftc-pin snapshot``: size, camera, --out and the browser are checked before loading."""
     from ftc_pin._outputs import OutputFolder
     from ftc_pin._validation import output_file
-    from ftc_pin.cli.args import configuration, require_browser, robot_from_args
+    from ftc_pin.cli.args import configuration, require_browser, require_finite, robot_from_args
     from ftc_pin.render.snapshots import Camera, snapshot
 
     size = _size(args.size)
@@ -33,8 +33,7 @@ def cmd_snapshot(args) -> int:
     folder = OutputFolder(out.parent, command="snapshot", names=(out.name,), force=args.force)
     camera = None
     if args.camera is not None:
-        if not np.all(np.isfinite(args.camera)):
-            raise InvalidParameter(f"--camera needs 6 finite numbers, got {args.camera}.")
+        require_finite("--camera", args.camera, ("x", "y", "z", "target x", "target y", "target z"))
         camera = Camera(position=tuple(args.camera[:3]), target=tuple(args.camera[3:]))
         if np.allclose(args.camera[:3], args.camera[3:]):
             raise InvalidParameter("--camera: the position and the target are the same point; "

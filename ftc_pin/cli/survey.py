@@ -12,12 +12,14 @@ def cmd_survey(args) -> int:
 
     Exit 0 when every arm that was loaded is "ok" (files refused at load, e.g.
     kinematics-only URDFs, are rows that say why), 1 when an arm that ran
-    diverged, left the funnel or did not beat BC.
+    diverged, left the funnel or did not beat BC, or, with ``--plant mujoco``, did not run
+    on MuJoCo (not imported, or diverged there).
     """
     from ftc_pin._outputs import OutputFolder
     from ftc_pin.experiments.survey import (
         default_corpus,
         markdown,
+        not_on_mujoco,
         parse_entries,
         survey,
         survey_files,
@@ -53,16 +55,39 @@ def cmd_survey(args) -> int:
     print(markdown(rows), end="")
     ok = sum(r["status"] == "ok" for r in rows)
     refused = sum(str(r["status"]).startswith("refused") for r in rows)
-    print(f"{ok}/{len(rows) - refused} arms ok, {refused} refused at load; wrote {paths['csv']}, "
-          f"{paths['md']} and {paths['png']}")
+    loaded = len(rows) - refused
+    off = [str(r["arm"]) for r in rows if not_on_mujoco(r)]
+    print(f"{ok}/{loaded} arms ok{' (on Pinocchio and MuJoCo)' if mujoco is not None else ''}, "
+          f"{refused} refused at load"
+          + (f", {len(off)} not imported by MuJoCo (not run on it)" if mujoco is not None else "")
+          + f"; wrote {paths['csv']}, {paths['md']} and {paths['png']}")
     if ok + refused == len(rows):
         return 0
-    bad = [str(r["arm"]) for r in rows if r["status"] != "ok"
-           and not str(r["status"]).startswith("refused")]
-    print(f"ftc-pin: {len(bad)} of {len(rows) - refused} arms diverged, left the funnel or did "
-          f"not beat BC ({', '.join(bad[:5])}{' ...' if len(bad) > 5 else ''}); see "
-          f"{paths['md']}", file=sys.stderr)
+    print(f"ftc-pin: {_failure_line(rows, loaded, off)}; see {paths['md']}", file=sys.stderr)
     return EXIT_RUN_FAILED
+
+
+def _failure_line(rows, loaded: int, off: list) -> str:
+    """What went wrong in a survey that is not all ok: MuJoCo's refusals, then the rest."""
+    from ftc_pin.experiments.survey import not_on_mujoco
+
+    def listed(names):
+        return ", ".join(names[:5]) + (" ..." if len(names) > 5 else "")
+
+    if off and len(off) == loaded:
+        first = next(r for r in rows if not_on_mujoco(r))
+        reason = str(first["mujoco_status"]).removeprefix("not imported: ").rstrip(".")
+        return (f"none of the {loaded} arms ran on the MuJoCo plant asked for (--plant mujoco): "
+                f"MuJoCo imported none of them ({listed(off)}; the first: {reason}); fix the "
+                "URDF, or drop --plant mujoco to survey on Pinocchio alone")
+    bad = [str(r["arm"]) for r in rows if r["status"] != "ok"
+           and not str(r["status"]).startswith("refused") and not not_on_mujoco(r)]
+    parts = [f"{len(bad)} of {loaded} arms diverged, left the funnel or did not beat BC "
+             f"({listed(bad)})"] if bad else []
+    if off:
+        parts.append(f"{len(off)} of {loaded} did not run on the MuJoCo plant asked for "
+                     f"(not imported: {listed(off)})")
+    return "; ".join(parts)
 
 
 def register(sub) -> None:
@@ -78,7 +103,9 @@ def register(sub) -> None:
 
     p = sub.add_parser("survey", help="run the default scenario on many URDFs and tabulate",
                        description="Exit 0 when every loaded arm is ok, 1 when one diverged, left "
-                                   "the funnel or did not beat BC; refused files are table rows.")
+                                   "the funnel or did not beat BC, or did not run on the plant "
+                                   "asked for (--plant mujoco: MuJoCo did not import it, or it "
+                                   "diverged there); refused files are table rows.")
     p.add_argument("arms", nargs="*", metavar="ARM",
                    help="URDF paths or example-robot-data names (default: the built-in corpus of "
                         "real arms from example-robot-data, pybullet_data and rtb-data)")

@@ -92,8 +92,9 @@ def _cmd_compare(args) -> int:
     import sys
 
     from ftc_pin.campaign.league import league_markdown
+    from ftc_pin.campaign.spec import CampaignSpec
     from ftc_pin.cli.args import check_run_memory
-    from ftc_pin.cli.campaign import arm_from_args
+    from ftc_pin.cli.campaign import arm_from_args, file_faults, fixed_faults_note
     from ftc_pin.studies.tuned_league import (
         TunedLeagueSettings,
         output_names,
@@ -134,8 +135,11 @@ def _cmd_compare(args) -> int:
         if not args.quiet:
             print(f"  {c}: generation {gen:3d}: best J = {best:.6g}", flush=True)
 
-    result = tune_against_tuned(source, scenario, gains, settings, workers=args.workers,
-                                progress=report)
+    fixed_faults_note(scenario, args)
+    # the file's [[faults]] act in every tuning and held-out run besides the sampled fault
+    spec = CampaignSpec(keep_base_faults=True) if file_faults(args) else None
+    result = tune_against_tuned(source, scenario, gains, settings, campaign_spec=spec,
+                                workers=args.workers, progress=report)
     command = "ftc-pin " + " ".join(sys.argv[1:]) if sys.argv[1:] else "ftc-pin tune"
     with folder:
         write_tuned_league(result, folder.path, command=command, arm=model.name)

@@ -42,7 +42,8 @@ u_prev     (nv,) [N·m]       the command sent at the previous step through the 
                              be driven by (anti-windup)
 out        (2, nv)           written by the law: row 0 the command u_law [N·m]; row 1 the law's
                              own error coordinate for the record (e_z (24) for backstepping, s for
-                             sliding mode; e1 where the law has none)
+                             sliding mode; e1 where the law has none). NaN on entry: a command
+                             entry left unwritten stops the run (a non-finite command)
 =========  ================  ======================================================================
 
 The command stage (:func:`command`: sat(u_law) with the known limits, or u_law in strict mode),
@@ -56,6 +57,8 @@ import logging
 from typing import Any, Callable, NamedTuple
 
 import numpy as np
+from numba import config as numba_config
+from numba.core.dispatcher import Dispatcher
 from numba.extending import overload
 
 from ftc_pin._numba import njit
@@ -81,12 +84,15 @@ def register_kernel(params_type: type, kernel) -> None:
         kernel: the compiled law.
 
     Raises:
-        InvalidType: ``params_type`` is not a NamedTuple class.
+        InvalidType: ``params_type`` is not a NamedTuple class, or ``kernel`` is not callable.
         InvalidParameter: another kernel is registered for it already.
     """
     if not (isinstance(params_type, type) and issubclass(params_type, tuple)
             and hasattr(params_type, "_fields")):
         raise InvalidType(f"a law's parameters must be a NamedTuple class, got {params_type!r}.")
+    if not callable(kernel):
+        raise InvalidType(f"a law's kernel must be a function with the law signature (compiled "
+                          f"with njit), got {kernel!r}.")
     old = _KERNELS.get(params_type)
     if old is not None and old is not kernel:
         raise InvalidParameter(f"{params_type.__qualname__} already has a kernel "
@@ -104,8 +110,30 @@ def kernel_for(params) -> Callable:
                                "ftc_pin.control.port.register_kernel(params_type, kernel).") from None
 
 
+def compiled_kernel(params_type: type) -> Callable:
+    """The kernel of ``params_type``, checked to be one the compiled engine can call.
+
+    Raises:
+        InvalidParameter: no kernel is registered for it, or it is a plain Python function (not
+            compiled with numba's ``njit``), which the compiled engine cannot call.
+    """
+    kernel = kernel_for(params_type)
+    if not (getattr(numba_config, "DISABLE_JIT", False) or isinstance(kernel, Dispatcher)):
+        name = getattr(kernel, "__qualname__", repr(kernel))
+        raise InvalidParameter(f"the law kernel {name} of {params_type.__qualname__} is a plain "
+                               "Python function, which the compiled engine cannot call: decorate "
+                               "it with njit (from ftc_pin._numba import njit), or run with "
+                               "engine='python'.")
+    return kernel
+
+
 def apply_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out):
-    """Run the law of ``p`` (see the module docstring); the Python engine's path."""
+    """Run the law of ``p`` (see the module docstring); the Python engine's path.
+
+    ``out`` is filled with NaN first (in both engines): an entry the kernel leaves unwritten
+    is NaN, which the run's check of the command stops, never a stale or uninitialised value.
+    """
+    out.fill(np.nan)
     kernel_for(p)(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out)
 
 
@@ -118,6 +146,7 @@ def _apply_law_compiled(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G
         return None
 
     def impl(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out):
+        out.fill(np.nan)           # as apply_law: an entry left unwritten is NaN
         kernel(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out)
 
     return impl

@@ -188,6 +188,11 @@ class Recovery:
         return cls.accommodating(**changes) if accommodate else cls(**changes)
 
     @property
+    def accommodates(self) -> bool:
+        """True when a mechanism acts on the fault diagnoser's findings (it needs the diagnoser)."""
+        return self.accommodate_effectiveness or self.accommodate_lost_joint
+
+    @property
     def is_strict(self) -> bool:
         """True when every mechanism is off."""
         return not (self.consistent_exit or self.saturate_command or self.funnel_reset
@@ -208,3 +213,25 @@ class Recovery:
 
 
 DEFAULT_RECOVERY = Recovery()
+
+
+def check_accommodation(accommodates: bool, diagnoses: bool, switches: tuple[str, str],
+                        error: type[InvalidParameter] = InvalidParameter) -> None:
+    """The one rule: accommodation acts on the fault diagnoser's findings, so needs the diagnoser.
+
+    Checked by the command line (``--accommodate``, ``--no-diagnosis``), a campaign and the API
+    (``simulate``, the step API), each naming its own switches.
+
+    Args:
+        accommodates: accommodation is asked for (:attr:`Recovery.accommodates`).
+        diagnoses: the diagnoser runs.
+        switches: how the caller names (accommodation on, the diagnoser off).
+        error: the class raised (the command line's :class:`~ftc_pin.exceptions.UsageError`).
+
+    Raises:
+        InvalidParameter: accommodation with the diagnoser off.
+    """
+    if accommodates and not diagnoses:
+        on, off = switches
+        raise error(f"accommodation acts on the fault diagnoser's findings: give {on} or "
+                    f"{off}, not both.")

@@ -17,6 +17,7 @@ of your own registers when its module is imported.
 from __future__ import annotations
 
 import importlib
+import re
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -62,6 +63,9 @@ class ControllerEntry:
 
 _ENTRIES: dict[str, ControllerEntry] = {}
 _loaded = False
+_loading = False
+#: a controller name: a lower-case identifier (it names files, table columns, CLI lists)
+_NAME = re.compile(r"[a-z_][a-z0-9_]*")
 
 
 def register_controller(name: str, build: Callable, *, summary: str, reference: str,
@@ -71,26 +75,39 @@ def register_controller(name: str, build: Callable, *, summary: str, reference: 
     ``tuning_space``: the controller's :class:`~ftc_pin.control.tuning_space.TuningSpace`
     (its decision variables for ``ftc-pin tune``, declared once, here); None: not tunable.
 
+    A law of your own is checked against the shipped laws: they are loaded first (a name they
+    take is refused, and the registry stays whole).
+
     Raises:
-        InvalidParameter: the name is empty, not lower case, "all", or taken by another builder.
+        InvalidParameter: the name is not a lower-case identifier (letters, digits, "_", not
+            starting with a digit), is "all", or is taken by another builder.
     """
-    key = str(name)
-    if not key or key != key.lower() or key == "all" or "," in key:
-        raise InvalidParameter(f"a controller name is a non-empty lower-case word other than "
-                               f"'all', got {name!r}.")
+    key = name if isinstance(name, str) else ""
+    if not _NAME.fullmatch(key) or key == "all":
+        raise InvalidParameter(f"a controller name is a lower-case identifier (letters, digits "
+                               f"and _, e.g. 'my_pid') other than 'all', got {name!r}.")
+    if getattr(build, "__module__", None) not in BUILTIN_LAWS:
+        _load_builtins()
     old = _ENTRIES.get(key)
     if old is not None and old.build is not build:
-        raise InvalidParameter(f"controller '{key}' is registered already ({old.summary}).")
+        raise InvalidParameter(f"controller '{key}' is registered already ({old.summary}); "
+                               "register yours under another name.")
     _ENTRIES[key] = ControllerEntry(key, build, summary, reference, family,
                                     getattr(build, "__module__", "") or "", tuning_space)
 
 
 def _load_builtins() -> None:
-    global _loaded
-    if not _loaded:
-        _loaded = True
+    """Import the shipped laws once (:data:`BUILTIN_LAWS`; a failed import is tried again)."""
+    global _loaded, _loading
+    if _loaded or _loading:
+        return
+    _loading = True
+    try:
         for module in BUILTIN_LAWS:
             importlib.import_module(module)
+        _loaded = True
+    finally:
+        _loading = False
 
 
 def controller_names() -> tuple[str, ...]:

@@ -83,6 +83,7 @@ def write_outputs(run: dict, robot, out_dir, *, plant=None, figures=True, extra=
 
     out = Path(out_dir)
     scenario, gains, results = run["scenario"], run["gains"], run["results"]
+    plant_settings = next(iter(results.values())).metadata.get("plant") or {}
     summary = {
         "robot": robot.name,
         "urdf": str(getattr(robot, "urdf_path", None)),
@@ -94,6 +95,8 @@ def write_outputs(run: dict, robot, out_dir, *, plant=None, figures=True, extra=
         "gains": gains.as_dict(),
         "controller_model_mass": robot.total_mass,
         "plant_mass": (plant or robot).total_mass,
+        "plant": plant_settings.get("engine"),        # "pinocchio", "mujoco" or "closed form"
+        "plant_settings": plant_settings,             # MuJoCo: integrator, armature, damping, ...
         "recovery": next(iter(results.values())).metadata.get("recovery"),
         "controllers": {k: controller_summary(r, scenario) for k, r in results.items()},
     }
@@ -112,7 +115,7 @@ def write_outputs(run: dict, robot, out_dir, *, plant=None, figures=True, extra=
 
 def controller_summary(result, scenario: Scenario) -> dict:
     """One controller's entry of metrics.json: status, metrics, events (JSON-safe: inf → null)."""
-    metrics = run_metrics(result, scenario.metrics_window)
+    metrics = run_metrics(result, scenario.metrics_window, cut_to_run=True)
     m = metrics.as_dict()
     d = result.divergence
     warnings = result_warnings(result, metrics)

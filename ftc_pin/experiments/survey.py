@@ -117,6 +117,15 @@ COLUMNS = ("arm", "source", "nq", "nv", "locked", "effort_limits", "ise_bc", "is
 MUJOCO_COLUMNS = ("mujoco_gap_rms", "mujoco_ise_ftbceso", "mujoco_status")
 
 
+#: the start of a row's status when MuJoCo did not import the arm
+NOT_ON_MUJOCO = "not run on MuJoCo"
+
+
+def not_on_mujoco(row) -> bool:
+    """Whether ``row`` asked for the MuJoCo plant and MuJoCo did not import its arm."""
+    return str(row.get("mujoco_status", "")).startswith("not imported")
+
+
 def columns(controllers=PAPER_THREE, mujoco: bool = False) -> tuple[str, ...]:
     """The table's columns for these controllers (BC and FTBCESO among them) and plants."""
     ise = tuple(f"ise_{k}" for k in controllers)
@@ -130,7 +139,8 @@ def survey_arm(entry: SurveyEntry, *, duration: float = 30.0, engine: str = "aut
 
     ``controllers``: registered names (BC and FTBCESO among them: the status compares them);
     ``mujoco``: :class:`~ftc_pin.plant.mujoco_plant.MujocoOptions` to run FTBCESO on the MuJoCo
-    plant too and record its gap, or None.
+    plant too and record its gap, or None. A row asked for the MuJoCo plant is "ok" only when
+    it ran there without diverging; an arm MuJoCo cannot import is "not run on MuJoCo (…)".
     """
     from ftc_pin.model.loading import load_robot
     from ftc_pin.presets.arms import default_gains, default_scenario
@@ -157,7 +167,7 @@ def survey_arm(entry: SurveyEntry, *, duration: float = 30.0, engine: str = "aut
             result = simulate(gains.controller(kind, robot), scenario, engine=engine,
                               on_divergence="record")
             wall = time.perf_counter() - start
-            metrics = run_metrics(result, scenario.metrics_window)
+            metrics = run_metrics(result, scenario.metrics_window, cut_to_run=True)
             row[f"ise_{kind}"] = metrics.ise
             if result.divergence is not None:
                 status.append(f"{kind} diverged")
@@ -175,6 +185,11 @@ def survey_arm(entry: SurveyEntry, *, duration: float = 30.0, engine: str = "aut
           and math.isfinite(row["ise_ftbceso"]) and row["ise_ftbceso"] < row["ise_bc"])
     row["status"] = "ok" if ok else "; ".join(status) or (
         "FTBCESO leaves the funnel" if row["ftbceso_exits"] else "FTBCESO ISE not below BC")
+    if mujoco is not None and row["mujoco_status"] != "ok":     # asked for, not run well there
+        where = (f"{NOT_ON_MUJOCO} ({row['mujoco_status']})"
+                 if not_on_mujoco(row)
+                 else f"FTBCESO {row['mujoco_status'] or 'not run'} on MuJoCo")
+        row["status"] = where if ok else f"{row['status']}; {where}"
     return row
 
 
@@ -195,7 +210,7 @@ def _mujoco_columns(row, robot, gains, scenario, engine, options, reference) -> 
                       on_divergence="record")
     m = min(len(result.t), len(reference.t))
     row["mujoco_gap_rms"] = float(np.sqrt(np.mean((result.q[:m] - reference.q[:m]) ** 2)))
-    row["mujoco_ise_ftbceso"] = run_metrics(result, scenario.metrics_window).ise
+    row["mujoco_ise_ftbceso"] = run_metrics(result, scenario.metrics_window, cut_to_run=True).ise
     row["mujoco_status"] = "diverged" if result.divergence is not None else "ok"
 
 
@@ -218,9 +233,21 @@ def _fmt(value) -> str:
 
 
 def survey_files(stem: str = "survey") -> tuple[str, ...]:
-    """The files ``ftc-pin survey --name STEM`` writes (declared before any work)."""
+    """The files ``ftc-pin survey --name STEM`` writes (declared before any work).
+
+    Raises:
+        OutputPathError: ``stem`` is not a plain file name (a folder part, "..", empty), which
+            would put the files outside ``--out``.
+    """
+    from ftc_pin.exceptions import OutputPathError
     from ftc_pin.provenance import PROVENANCE_FILE
 
+    text = str(stem)
+    if not text.strip() or text in (".", "..") or any(c in text for c in ("/", "\\", "\0")) \
+            or Path(text).is_absolute():
+        raise OutputPathError(text, "--name must be a plain file name (no folder, no '..'): the "
+                                    "files go into --out; give the folder with --out and the "
+                                    "name alone, e.g. --out results/survey --name arms.")
     return (f"{stem}.csv", f"{stem}.md", f"{stem}.png", PROVENANCE_FILE)
 
 
@@ -240,6 +267,7 @@ def write_table(rows, out_dir, *, stem: str = "survey", command: str | None = No
     from ftc_pin.provenance import write_provenance
 
     out = Path(out_dir)
+    names = survey_files(stem)      # a plain name, checked before anything is written
     paths = {k: out / f"{stem}.{k}" for k in ("csv", "md", "png")}
 
     def write_csv(tmp: Path) -> None:
@@ -248,7 +276,7 @@ def write_table(rows, out_dir, *, stem: str = "survey", command: str | None = No
             writer.writeheader()
             writer.writerows(rows)
 
-    with writing_into(out, "survey", names=survey_files(stem)):
+    with writing_into(out, "survey", names=names):
         atomic_write(paths["csv"], write_csv)
         write_text(paths["md"], markdown(rows))
         plot(rows, paths["png"])
@@ -316,6 +344,6 @@ def plot(rows, path) -> None:
     plt.close(fig)
 
 
-__all__ = ["COLUMNS", "EXAMPLE_ARMS", "MUJOCO_COLUMNS", "PACKAGE_ARMS", "PAPER_THREE",
-           "SurveyEntry", "columns", "default_corpus", "markdown", "parse_entries", "plot",
-           "survey", "survey_arm", "write_table"]
+__all__ = ["COLUMNS", "EXAMPLE_ARMS", "MUJOCO_COLUMNS", "NOT_ON_MUJOCO", "PACKAGE_ARMS",
+           "PAPER_THREE", "SurveyEntry", "columns", "default_corpus", "markdown", "not_on_mujoco",
+           "parse_entries", "plot", "survey", "survey_arm", "write_table"]

@@ -45,8 +45,8 @@ def build_from_text(text: UrdfText, label: str, package_dirs, load_visuals: bool
         FloatingBase: it has a floating joint.
     """
     full = _build_model(text.path, text.text)
-    for joint in full.joints[1:]:
-        if joint.shortname() in FLOATING_JOINTS:
+    for joint in full.joints[1:]:   # a planar joint may still be locked: RobotModel refuses it
+        if joint.shortname() in FLOATING_JOINTS and joint.shortname() != "JointModelPlanar":
             raise FloatingBase(label, full.names[joint.id])
     visual = None
     if load_visuals:
@@ -54,8 +54,27 @@ def build_from_text(text: UrdfText, label: str, package_dirs, load_visuals: bool
             visual = pin.buildGeomFromUrdfString(full, text.text, pin.GeometryType.VISUAL,
                                                  package_dirs=list(package_dirs))
         except (RuntimeError, ValueError) as exc:  # meshes missing: dynamics still fine
-            logger.warning("visual geometry of %s not loaded: %s", text.path, exc)
+            logger.warning("visual geometry of %s not loaded (%s): the dynamics are unaffected, "
+                           "pictures show no meshes; fix the mesh file or its path in the URDF",
+                           text.path, mesh_error_line(exc))
     return full, visual
+
+
+#: Lines of the mesh loader's (coal's) error that locate its source code, not the cause.
+_LOADER_CONTEXT = ("From file:", "in function:", "at line:", "Hint:")
+
+
+def mesh_error_line(exc: BaseException | str) -> str:
+    """A mesh loader's error on one line: the cause, without its source-code location.
+
+    Pinocchio's mesh loader (coal, through assimp) raises a six-line message ("From file:
+    …assimp.cpp", "in function: …", "at line: 91", "message: Could not load resource X",
+    the parser's reason, "Hint: …"); this keeps "Could not load resource X: reason".
+    """
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    cause = [ln.removeprefix("message:").strip().rstrip(".") for ln in lines
+             if not ln.startswith(_LOADER_CONTEXT)]
+    return ": ".join(c for c in cause if c) or type(exc).__name__
 
 
 def _build_model(path: Path, text: str) -> pin.Model:

@@ -24,7 +24,16 @@ keeps every joint), by structure, never by a table of robot names:
 5. *moves no mass*: a joint whose subtree carries no mass, or no inertia about
    its axis in any sampled configuration (locked with a notice naming the
    links without ``<inertial>``; with ``lock`` given it is refused instead:
-   :class:`~ftc_pin.model.urdf_checks.NoInertia`).
+   :class:`~ftc_pin.model.urdf_checks.NoInertia`);
+6. *no range*: a one-DoF joint whose lower limit equals its upper one, at 0 (a
+   fixed joint written as a movable one; with ``lock`` given and the joint not in
+   it, it is refused instead). Locked joints are held at 0, so such a joint at
+   any other position is refused whatever the lock
+   (:class:`~ftc_pin.exceptions.JointWithoutRange`: make it a fixed joint with
+   its angle in ``<origin>``, or give it a range). A ``<limit>`` that is all
+   zeros (lower = upper = effort = velocity = 0, what CAD exporters write for
+   "not set") is not a range: the joint is kept, with no position limits, and
+   a warning says so.
 
 With the default rules, what remains must be one serial chain. Several
 chains (a dual-arm torso, a hand) are refused with
@@ -71,7 +80,7 @@ import re
 import numpy as np
 import pinocchio as pin
 
-from ftc_pin.exceptions import UnknownJoint
+from ftc_pin.exceptions import JointWithoutRange, UnknownJoint
 from ftc_pin.model.intake_report import IntakeReport
 from ftc_pin.model.robot_model import (
     RobotModel,
@@ -187,6 +196,52 @@ def _default_locks(full: pin.Model, text, samples) -> list[tuple[str, str]]:
         elif joint.nv and axis[joint.idx_v:joint.idx_v + joint.nv].max() <= 1e-12:
             locks.setdefault(names[j], "moves no inertia about its axis")
     return list(locks.items())
+
+
+def _no_range_joints(full: pin.Model, label: str, user_lock: list | None) -> list[str]:
+    """The one-DoF joints with lower = upper = 0 (rule 6 of the module docstring).
+
+    Raises:
+        JointWithoutRange: such a joint at another position than 0 (a lock holds it at 0), or
+            at 0 and left out of a ``lock`` the user gave.
+    """
+    found = []
+    for joint in full.joints[1:]:
+        if joint.nq != 1 or joint.nv != 1:
+            continue
+        name = full.names[joint.id]
+        lo, hi = full.lowerPositionLimit[joint.idx_q], full.upperPositionLimit[joint.idx_q]
+        if not (np.isfinite(lo) and lo == hi) or _placeholder_limit(full, joint):
+            continue
+        if abs(lo) > 1e-12:
+            raise JointWithoutRange(label, name, float(lo),
+                                    "A locked joint is held at 0, outside that range: make it a "
+                                    "fixed joint in the URDF with its position in <origin>, or "
+                                    "give it a range (lower < upper).")
+        if user_lock is not None and name not in user_lock:
+            raise JointWithoutRange(label, name, 0.0, "Add it to --lock (held at 0, its one "
+                                    "position), or give it a range (lower < upper) in the URDF.")
+        found.append(name)
+    return found
+
+
+def _placeholder_limit(model: pin.Model, joint) -> bool:
+    """True when the joint's ``<limit>`` is all zeros: an exporter's "not set", not a range."""
+    k, v = joint.idx_q, joint.idx_v
+    return bool(model.lowerPositionLimit[k] == model.upperPositionLimit[k] == 0.0
+                and model.effortLimit[v] == 0.0 and model.velocityLimit[v] == 0.0)
+
+
+def _kept_mimic_notices(mimic: dict, locked: set, movable: list) -> list[str]:
+    """A sentence per ``<mimic>`` joint that is kept: it is simulated as an independent joint.
+
+    Pinocchio's URDF model has no mimic constraint, and the MuJoCo plant drops its equality
+    (:mod:`ftc_pin.plant.mujoco_import`), so both engines model the same arm.
+    """
+    return [f"joint {follower} keeps its <mimic> of {leader} unenforced: it moves as an "
+            "independent joint (in Pinocchio's model and the MuJoCo plant alike); the default "
+            "rules lock both (hold them still)" for follower, leader in mimic.items()
+            if follower in movable and follower not in locked]
 
 
 def _massless(full: pin.Model, samples) -> list[str]:
@@ -320,8 +375,10 @@ def limit_warnings(model: pin.Model, home: np.ndarray) -> list[str]:
     """Sentences about position limits that make a run mean little (empty when none).
 
     A one-DoF joint whose lower limit equals its upper one has no range (the URDF
-    meant it fixed, or a typo); a home posture outside a joint's limits starts the
-    run, and centres the reference, where the arm cannot be.
+    meant it fixed, or a typo; :func:`load_arm` locks or refuses it), unless its whole
+    ``<limit>`` is zeros (an exporter's "not set": no position limits); a home posture
+    outside a joint's limits starts the run, and centres the reference, where the arm
+    cannot be.
     """
     out = []
     for joint in model.joints[1:]:
@@ -330,7 +387,11 @@ def limit_warnings(model: pin.Model, home: np.ndarray) -> list[str]:
         name = model.names[joint.id]
         lo, hi = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]
         q = float(home[joint.idx_q])
-        if np.isfinite(lo) and np.isfinite(hi) and hi == lo:
+        if np.isfinite(lo) and np.isfinite(hi) and hi == lo and _placeholder_limit(model, joint):
+            out.append(f"joint {name} has a <limit> of zeros (lower = upper = effort = velocity "
+                       "= 0, an exporter's 'not set'): read as no position limits, so it moves "
+                       "and is controlled; give it a range in the URDF if it has one")
+        elif np.isfinite(lo) and np.isfinite(hi) and hi == lo:
             out.append(f"joint {name} has lower = upper = {lo:g} (no range): it is controlled "
                        "anyway; make it fixed in the URDF or --lock it")
         elif np.isfinite(lo) and np.isfinite(hi) and hi > lo and not lo - 1e-9 <= q <= hi + 1e-9:
@@ -381,8 +442,11 @@ def load_arm(urdf=None, robot: str | None = None, *, lock=None, ee: str | None =
     if full.nv and len(massless) == len(movable):
         raise NoInertia(label, text.no_inertial or movable)
     user_lock = None if lock is None else [x for x in lock if x.lower() != "none"]
+    no_range = _no_range_joints(full, label, user_lock)
     if user_lock is None:
         locks = _default_locks(full, text, samples)
+        locks += [(name, "no range (lower = upper = 0 in the URDF): a fixed joint")
+                  for name in no_range if name not in dict(locks)]
     else:
         for name in user_lock:
             if name not in movable:
@@ -408,6 +472,7 @@ def load_arm(urdf=None, robot: str | None = None, *, lock=None, ee: str | None =
                 locks.append((name, f"not on the chain to --ee {ee}"))
                 locked.add(name)
     lock_names = [name for name, _ in locks]
+    notices.extend(_kept_mimic_notices(text.mimic, set(lock_names), movable))
     model, visual, home, candidates = lock_joints(full, visual, lock_names, srdf_home, label)
     # Decide first, on a probe of the reduced model (the home and effort rules need its
     # kinematics); then build the arm once with every decision (it is never changed after).

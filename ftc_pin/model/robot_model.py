@@ -36,6 +36,7 @@ from ftc_pin.exceptions import (
     InvalidType,
     MalformedUrdf,
     NoMovableJoint,
+    PlanarJoint,
     UnknownJoint,
     UnknownRobot,
 )
@@ -148,6 +149,8 @@ class RobotModel:
         #: True when nq == nv, so integrate(q, v) == q + v (no continuous joints).
         self.is_euclidean = model.nq == model.nv
         for joint in model.joints[1:]:
+            if joint.shortname() == "JointModelPlanar":
+                raise PlanarJoint(name, model.names[joint.id])
             if joint.shortname() in FLOATING_JOINTS:
                 raise FloatingBase(name, model.names[joint.id])
         if model.nv == 0:

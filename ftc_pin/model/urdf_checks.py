@@ -91,9 +91,13 @@ def read_urdf(path) -> UrdfText:
     xacro = _xacro_marks(root)
     if xacro:
         raise MalformedUrdf(str(path), f"it is an unexpanded xacro file ({xacro})", _XACRO_FIX)
-    for joint in root.iter("joint"):
-        if joint.get("type") in ("floating", "planar"):
+    for joint in root.iter("joint"):   # a planar joint is refused after the locks (it may be locked)
+        if joint.get("type") == "floating":
             raise FloatingBase(path.stem, joint.get("name", "?"))
+        if joint.get("type") in ("revolute", "prismatic") and joint.find("limit") is None:
+            raise MalformedUrdf(str(path), f"joint '{joint.get('name', '?')}' is "
+                                f"{joint.get('type')} but has no <limit>",
+                                _limit_fix(joint.get("name", "?"), joint.get("type")))
     warnings: list[str] = []
     link_mass = check_physical(root, path.stem, warnings)
     problems = urdf_value_problems(root)   # limits, words: what urdfdom would read as 0 or accept
@@ -110,6 +114,15 @@ def read_urdf(path) -> UrdfText:
     return UrdfText(path=path, text=text, robot_name=root.get("name", ""), mimic=mimic,
                     no_inertial=no_inertial, link_mass=link_mass,
                     warnings=tuple(warnings))
+
+
+def _limit_fix(name: str, kind: str | None) -> str:
+    """How to give joint ``name`` (revolute or prismatic) the <limit> urdfdom requires."""
+    if kind == "prismatic":
+        return (f"Add <limit effort=\"…\" velocity=\"…\" lower=\"…\" upper=\"…\"/> to joint "
+                f"'{name}' (N, m/s, m), or make it fixed if it does not move.")
+    return (f"Add <limit effort=\"…\" velocity=\"…\" lower=\"…\" upper=\"…\"/> to joint '{name}' "
+            "(N·m, rad/s, rad), or make it type=\"continuous\" if it turns without end.")
 
 
 _XACRO_FIX = ("Expand it to a URDF first (`xacro robot.urdf.xacro > robot.urdf`, from ROS's xacro "

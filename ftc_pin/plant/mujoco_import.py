@@ -15,9 +15,19 @@ MuJoCo's URDF compiler reads the same file Pinocchio read, edited as text first 
   M by at most ``INERTIA_FLOOR · (1 + r²)`` per link, r the distance to the joint axes [m];
   each one is listed in :attr:`MujocoImport.floored`. A clearly negative principal moment
   (an unphysical file) is left for MuJoCo to refuse;
+* MuJoCo refuses principal moments with A + B < C by any amount, and it finds the moments of a
+  rotated or full tensor by its own eigen-decomposition, whose round-off breaks the equality
+  A + B = C of a thin plate. An inertia whose principal moments (numpy's, whatever the frame's
+  rotation) satisfy A + B >= C to :data:`_TRIANGLE_RTOL` of the largest but not exactly is
+  given as its principal frame (``<origin rpy>``) and moments, with C lowered to
+  (A + B)(1 - :data:`_TRIANGLE_MARGIN`) (a margin MuJoCo's round-off cannot cross): a change of
+  at most that tolerance plus margin. A clear violation is left for MuJoCo to refuse;
 * locked joints (Pinocchio's reduced model holds them at their neutral value, angle 0) are
   deleted from the body tree, which welds the child body at its URDF pose, i.e. at angle 0:
   the same lock; equality constraints naming them (a ``<mimic>``) go with them;
+* a ``<mimic>`` between joints that are kept (e.g. ``--lock none``) is not enforced: Pinocchio's
+  model moves each such joint on its own, so MuJoCo's equality constraint for it is deleted
+  too and both engines simulate the same arm (the intake says so; :attr:`MujocoImport.unenforced`);
 * no actuator exists (torques go through ``qfrc_applied``); URDF ``friction`` (MuJoCo's
   ``frictionloss``, a dry-friction constraint, not ftc_pin's (51)) is set to zero, URDF
   ``damping`` is replaced by the plant's option, ``effort`` limits (``actfrcrange``) are
@@ -34,6 +44,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
@@ -54,6 +65,12 @@ INERTIA_FLOOR = 1e-12
 PAYLOAD_LINK = "ftc_pin_payload"
 #: MuJoCo's mjMINVAL: its smallest accepted mass and inertia of a moving body
 _MJ_MINVAL = 1e-15
+#: Pinocchio's prismatic joints along an axis of their frame (the others say "Prismatic")
+_PRISMATIC_AXES = ("JointModelPX", "JointModelPY", "JointModelPZ")
+#: how far below C, relative to the largest principal moment, A + B counts as equal to it
+_TRIANGLE_RTOL = 1e-9
+#: C is lowered to (A + B)(1 - this) there: far above MuJoCo's round-off, far below the check's
+_TRIANGLE_MARGIN = 1e-12
 #: relative and absolute tolerances of the import check (the floor stays far below them)
 _CHECK_RTOL, _CHECK_ATOL = 1e-9, 1e-9
 
@@ -92,6 +109,8 @@ class MujocoImport:
         ee_body: MuJoCo body id of the end-effector frame (its origin is the frame's).
         locked: the joints welded at angle 0 (Pinocchio's locked joints).
         floored: the links given :data:`INERTIA_FLOOR` (see the module docstring).
+        unenforced: the kept joints whose ``<mimic>`` MuJoCo would have enforced and does not
+            (Pinocchio's model moves them on their own).
     """
 
     model: Any   # mujoco.MjModel (mujoco is imported lazily)
@@ -99,6 +118,7 @@ class MujocoImport:
     ee_body: int
     locked: tuple[str, ...]
     floored: tuple[str, ...]
+    unenforced: tuple[str, ...] = ()
 
 
 def mujoco_urdf_text(urdf_path: str | Path, ee_frame: str, *, payload: float | None = None
@@ -127,6 +147,7 @@ def mujoco_urdf_text(urdf_path: str | Path, ee_frame: str, *, payload: float | N
     ee_link = ee_frame if ee_frame in links else child_of.get(ee_frame)
     if payload is not None and ee_link is not None:
         _add_payload(root, ee_link, payload)
+    _principal_edge_inertias(root)
     floored = _apply_floors(root)
     options = ET.SubElement(root, "mujoco")
     ET.SubElement(options, "compiler", fusestatic="false", discardvisual="true",
@@ -161,6 +182,35 @@ def _inertial(link: ET.Element) -> tuple[float, np.ndarray]:
                        [get("ixy"), get("iyy"), get("iyz")],
                        [get("ixz"), get("iyz"), get("izz")]])
     return mass, tensor
+
+
+def _principal_edge_inertias(root: ET.Element) -> None:
+    """Give the inertias at the edge of A + B >= C in their principal frame (module docstring)."""
+    for link in root.findall("link"):
+        inertial = link.find("inertial")
+        tensor_el = None if inertial is None else inertial.find("inertia")
+        if inertial is None or tensor_el is None:
+            continue
+        try:
+            tensor = _inertial(link)[1]
+            moments, axes = np.linalg.eigh(tensor)
+        except (ValueError, np.linalg.LinAlgError):
+            continue          # not numbers: Pinocchio's checks refused the file before
+        a, b, c = (float(x) for x in moments)
+        if not (a > 0 and abs(a + b - c) <= _TRIANGLE_RTOL * c):
+            continue          # inside, or clearly outside (MuJoCo's to refuse)
+        if np.linalg.det(axes) < 0:
+            axes[:, 0] = -axes[:, 0]
+        origin = inertial.find("origin")
+        if origin is None:
+            origin = ET.SubElement(inertial, "origin")
+        rpy = [float(x) for x in (origin.get("rpy") or "0 0 0").split()]
+        frame = pin.rpy.rpyToMatrix(*rpy) @ axes
+        origin.set("rpy", " ".join(repr(float(x)) for x in pin.rpy.matrixToRpy(frame)))
+        for key, value in (("ixx", a), ("iyy", b), ("izz", min(c, (a + b) * (1.0 - _TRIANGLE_MARGIN))),
+                           ("ixy", 0.0), ("ixz", 0.0),
+                           ("iyz", 0.0)):
+            tensor_el.set(key, repr(value))
 
 
 def _apply_floors(root: ET.Element) -> tuple[str, ...]:
@@ -275,6 +325,7 @@ def _compile(robot: RobotModel, text: str, ee_link: str, floored: tuple[str, ...
         raise MujocoImportError(robot.name, f"MuJoCo cannot parse its URDF ({_first(exc)})") from exc
     for name in robot.locked_joints:
         _weld(spec, name, robot.name)
+    unenforced = _drop_joint_equalities(spec)
     for k, name in enumerate(robot.joint_names):
         joint = spec.joint(name)
         if joint is None:
@@ -297,8 +348,12 @@ def _compile(robot: RobotModel, text: str, ee_link: str, floored: tuple[str, ...
     ee_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, ee_link)
     if ee_body < 0:
         raise MujocoImportError(robot.name, f"its end-effector link '{ee_link}' is not a MuJoCo body")
-    result = MujocoImport(model, joints, ee_body, tuple(robot.locked_joints), floored)
+    result = MujocoImport(model, joints, ee_body, tuple(robot.locked_joints), floored,
+                          unenforced)
     check_inertias(robot, result)
+    if unenforced:
+        logger.info("%s: <mimic> of %s not enforced in MuJoCo (independent joints, as in "
+                    "Pinocchio's model)", robot.name, ", ".join(unenforced))
     if floored:
         logger.info("%s: MuJoCo inertia floor %.0e on %s", robot.name, INERTIA_FLOOR,
                     ", ".join(floored))
@@ -342,6 +397,22 @@ def _weld(spec, joint_name: str, robot_name: str) -> None:
     spec.delete(joint)
 
 
+def _drop_joint_equalities(spec) -> tuple[str, ...]:
+    """Delete the joint equalities (a ``<mimic>`` of kept joints); return the joints that had one.
+
+    Pinocchio's URDF model has no mimic constraint: each joint moves on its own. Kept, the
+    equality would make MuJoCo simulate another arm than the one the controller models.
+    """
+    import mujoco
+
+    followers = []
+    for equality in list(spec.equalities):
+        if equality.type == mujoco.mjtEq.mjEQ_JOINT:
+            followers.append(equality.name1)
+            spec.delete(equality)
+    return tuple(followers)
+
+
 def joint_map(robot: RobotModel, model) -> JointMap:
     """Map the RobotModel's joints (by name) onto MuJoCo's qpos and dofs.
 
@@ -359,8 +430,8 @@ def joint_map(robot: RobotModel, model) -> JointMap:
             raise MujocoImportError(robot.name, f"joint '{name}' is {what} in MuJoCo's import "
                                     "(lock it, or use the Pinocchio plant)")
         kind = model.jnt_type[jid]
-        expected = mujoco.mjtJoint.mjJNT_SLIDE if "Prismatic" in joint.shortname() \
-            else mujoco.mjtJoint.mjJNT_HINGE
+        prismatic = "Prismatic" in joint.shortname() or joint.shortname() in _PRISMATIC_AXES
+        expected = mujoco.mjtJoint.mjJNT_SLIDE if prismatic else mujoco.mjtJoint.mjJNT_HINGE
         if kind != expected:
             raise MujocoImportError(robot.name, f"joint '{name}' is a {joint.shortname()} in "
                                     f"Pinocchio but MuJoCo made it type {int(kind)}")
@@ -456,4 +527,4 @@ def check_inertias(robot: RobotModel, imported: MujocoImport) -> None:
 def _set_qpos(qpos: np.ndarray, q: np.ndarray, joints: JointMap) -> None:
     """Write Pinocchio's q into MuJoCo's qpos (continuous joints: θ = atan2(sin, cos))."""
     for start, address, continuous in zip(joints.q_index, joints.qpos_index, joints.continuous):
-        qpos[address] = np.arctan2(q[start + 1], q[start]) if continuous else q[start]
+        qpos[address] = math.atan2(q[start + 1], q[start]) if continuous else q[start]

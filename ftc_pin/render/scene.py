@@ -38,6 +38,7 @@ import numpy as np
 import pinocchio as pin
 
 from ftc_pin.exceptions import InvalidParameter, RenderError
+from ftc_pin.model.building import mesh_error_line
 from ftc_pin.render.collada import collada_parts, mesh_json, mesh_object
 
 logger = logging.getLogger(__name__)
@@ -203,7 +204,7 @@ def _visual_scene(robot) -> Scene:
                 warnings.simplefilter("always")
                 viz.loadViewerGeometryObject(geom, pin.GeometryType.VISUAL)
             for w in caught:
-                logger.warning("%s, %s: %s", robot.name, geom.name, w.message)
+                logger.warning("%s, %s: %s", robot.name, geom.name, mesh_error_line(str(w.message)))
             added = [c for c in window.commands[before:] if c["type"] == "set_object"]
             if parts is None and geom.meshPath.lower().endswith(".dae"):
                 logger.warning("%s: %s is drawn by meshcat's DAE loader, which drops the parts "

@@ -10,7 +10,16 @@ coupling out of the law's model. Both run inside the step skeleton (``ftc_pin.si
 from __future__ import annotations
 
 from ftc_pin._numba import njit
-from ftc_pin.sim.diagnosis import BIAS, FLOAT, LOCK, LOE, ROW_ALPHA, ROW_BIAS, ROW_KIND
+from ftc_pin.sim.diagnosis import (
+    BIAS,
+    FLOAT,
+    LOCK,
+    LOE,
+    ROW_ALPHA,
+    ROW_BIAS,
+    ROW_KIND,
+    effectiveness,
+)
 
 
 @njit(cache=True)
@@ -18,26 +27,25 @@ def accommodate(p, st, u, limits, u_obs):
     """The accommodated command (in place) and the torque the ESO is driven with (u_obs).
 
     A joint classified loss of effectiveness or bias (``accommodate_effectiveness``):
-    u ← clip((u − ũ̂)/α̂, ±u_m) with α̂ clipped to [α_min, 1], u_obs = α̂ u + ũ̂ (the torque
-    expected to arrive). A joint classified lock-in-place or float (``accommodate_lost``): u
-    unchanged (it still probes the actuator), u_obs = max(α̂, 0) sat(u) + ũ̂ — what the joint
+    u ← clip((u − ũ̂)/α̂, ±u_m) with α̂ clipped to [α_min, 1] (never above 1: a command is never
+    scaled down), u_obs = α̂ u + ũ̂ (the torque expected to arrive). A joint classified
+    lock-in-place or float (``accommodate_lost``): u unchanged (it still probes the actuator),
+    u_obs = α̂ sat(u) + ũ̂ with α̂ clipped to [0, 1] — what the joint
     does deliver (the held torque, or nothing), so that the ESO's nominal model predicts the
     dead joint's real motion and books no phantom disturbance on its neighbours through M⁻¹.
     Otherwise u_obs = u.
     """
     for i in range(u.shape[0]):
         kind = st[ROW_KIND, i]
-        a = 1.0 + st[ROW_ALPHA, i]
+        a = effectiveness(st[ROW_ALPHA, i])          # α̂ within [0, 1]
         b = st[ROW_BIAS, i]
         if p.accommodate_effectiveness and (kind == LOE or kind == BIAS):
             a = a if a > p.min_alpha else p.min_alpha
-            a = a if a < 1.0 else 1.0
             x = (u[i] - b) / a
             x = min(max(x, -limits[i]), limits[i])
             u[i] = x
             u_obs[i] = a * x + b
         elif p.accommodate_lost and (kind == LOCK or kind == FLOAT):
-            a = a if a > 0.0 else 0.0
             u_obs[i] = a * min(max(u[i], -limits[i]), limits[i]) + b
         else:
             u_obs[i] = u[i]

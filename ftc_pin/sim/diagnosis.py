@@ -70,8 +70,13 @@ while it acted). The joint delivers d = α̂ sat(u) + ũ̂:
 - |α̂ − 1| < ``unit``: **bias** ũ̂;
 - otherwise a **loss of effectiveness** α̂.
 
-At ``window_max`` with the fit still unsure of α (the command has not moved), the simpler
-explanation is named: a bias of the deviation at the present command. The estimates keep
+At ``window_max`` with the fit still unsure of α (the command has not moved), or when a short
+fault has gone before the fit was sure, only the torque delivered at the command is known
+(:func:`at_the_command`): nothing, for a command that is not nothing, is a float; anything else
+the simpler explanation, a bias of the deviation at the present command. α̂ > 1 + ``unit`` is no
+loss of effectiveness (no fault delivers more than commanded): it is read as a bias of the
+deviation at the present command. The α̂ reported and the one the accommodation uses are the
+fit's within [0, 1] (:func:`effectiveness`). The estimates keep
 updating while the alarm stands, and **a bias or a loss of effectiveness is renamed** when the
 fit, confident and with the deviation showing, names another kind for ``reclassify`` consecutive
 steps, within ``window_max`` of the decision (a lock first read as a loss of effectiveness
@@ -328,15 +333,47 @@ def _delivered_tolerance(st, i, x, floor):
 
 
 @njit(cache=True)
+def effectiveness(a):
+    """α̂ = 1 + ``a`` (``a``: the fit's α − 1) within [0, 1], the range of an effectiveness.
+
+    What is reported and what the accommodation divides by: the fit passes outside it while a
+    fault starts or ends (the deviation changes within its memory), and no actuator fault
+    delivers more than commanded or the opposite of it.
+    """
+    alpha = 1.0 + a
+    return 0.0 if alpha < 0.0 else (1.0 if alpha > 1.0 else alpha)
+
+
+@njit(cache=True)
+def at_the_command(alpha, b, x, tol):
+    """(α, ũ) of a fit that cannot tell α from ũ (the command has not moved enough).
+
+    Only the torque it delivers at the command ``x`` is known, d = α̂ x + ũ̂ [N·m]: nothing,
+    for a command that is more than ``tol`` [N·m] from nothing, is a float, (0, d); anything
+    else the simpler explanation, a bias of the deviation at the present command, (1, d − x).
+    """
+    d = alpha * x + b
+    if abs(d) <= tol and abs(x) > tol:
+        return 0.0, d
+    return 1.0, d - x
+
+
+@njit(cache=True)
 def decide_kind(alpha, b, x, pre, thr, limit, dead, unit, tol):
     """The kind a fit (α̂, ũ̂) names at command ``x`` and threshold ``thr`` [N·m] (module docstring).
 
-    HEALTHY when nothing is left to explain; α̂ < ``dead``: the joint delivers d = α̂ x + ũ̂ ≈ ũ̂
-    whatever its command — FLOAT if d is within ``tol`` [N·m] of 0, HARD_OVER if within it of
-    ±u_m, else the nearest of 0 (FLOAT), ±u_m (HARD_OVER) and ``pre``, about the torque the
-    joint delivered before the alarm (LOCK: the actuator holds it); |α̂ − 1| < ``unit``: BIAS;
-    else LOE.
+    α̂ > 1 + ``unit`` (no fault delivers more than commanded) is read as the deviation at ``x``,
+    α̂ = 1 and ũ̂ + (α̂ − 1) x. HEALTHY when nothing is left to explain; α̂ < ``dead``: the
+    joint delivers d = α̂ x + ũ̂ ≈ ũ̂ whatever its command — FLOAT if d is within ``tol`` [N·m]
+    of 0, HARD_OVER if within it of ±u_m, else the nearest of 0 (FLOAT), ±u_m (HARD_OVER) and
+    ``pre``, about the torque the joint delivered before the alarm (LOCK: the actuator holds
+    it); |α̂ − 1| < ``unit``: BIAS; else LOE.
     """
+    if alpha > 1.0 + unit:
+        # no actuator fault delivers more than it is commanded: not a loss of effectiveness
+        # but the deviation at the present command, a bias
+        b = b + (alpha - 1.0) * x
+        alpha = 1.0
     if abs(alpha - 1.0) < unit and abs(b) <= thr:
         return HEALTHY
     if alpha < dead:
@@ -523,18 +560,19 @@ def diagnosis_step(p, st, sc, gravity, jac, work, dead, k, t, dt, v, M, C, G, fo
                                     or waited >= p.window_max or gone):
                 st[_CLEAR, i] = -1.0
                 st[_SWITCH, i] = 0.0
-                if not gone and scaled > p.confidence:
-                    # the longest window and the command has not moved enough to tell α from
-                    # ũ: the simpler explanation, a bias of the deviation at the present command
-                    # (renamed below once the command moves, if it is a loss of effectiveness)
-                    b = b + (alpha - 1.0) * x
-                    alpha = 1.0
+                tol = _delivered_tolerance(st, i, x, p.floor * limits[i])
+                if scaled > p.confidence:
+                    # the command has not moved enough to tell α from ũ (the longest window,
+                    # or a short fault already gone): only the torque delivered at the command
+                    # is known (renamed below once the command moves, if it is a loss of
+                    # effectiveness)
+                    alpha, b = at_the_command(alpha, b, x, tol)
                 kind = decide_kind(alpha, b, x, st[_UPRE, i], thr, limits[i], p.dead, p.unit,
-                                   _delivered_tolerance(st, i, x, p.floor * limits[i]))
+                                   tol)
                 st[_TDEC, i] = t
                 if kind == HEALTHY:         # nothing left to explain: the fault has gone
                     st[_COUNT, i] = 0.0
-                st[_TAC, i] = st[_TA, i]
+                st[_TAC, i] = alpha - 1.0   # the fault as decided: (α, ũ) of that decision
                 st[_TBC, i] = b
             elif kind == LOE or kind == BIAS:
                 # the kind follows the fit while the fault shows and the fit is confident,
@@ -586,7 +624,7 @@ def diagnosis_step(p, st, sc, gravity, jac, work, dead, k, t, dt, v, M, C, G, fo
         dead[i] = p.accommodate_lost and (kind == LOCK or kind == FLOAT)
         r_out[i] = rho
         kind_out[i] = kind
-        alpha_out[i] = 1.0 + st[_TA, i] if kind != HEALTHY else 1.0
+        alpha_out[i] = effectiveness(st[_TA, i]) if kind != HEALTHY else 1.0
         bias_out[i] = st[_TB, i] if kind != HEALTHY else 0.0
 
 
@@ -598,5 +636,6 @@ def remember_sent(st, u, limits):
 
 
 __all__ = ["DEFAULT_DIAGNOSIS", "DiagnosisPack", "DiagnosisParams", "DiagnosisSettings",
-           "KIND_NAMES", "ROW_ALPHA", "ROW_BIAS", "ROW_KIND", "decide_kind", "deconvolve",
-           "diagnosis_pack", "diagnosis_step", "known_part", "remember_sent"]
+           "KIND_NAMES", "ROW_ALPHA", "ROW_BIAS", "ROW_KIND", "at_the_command", "decide_kind",
+           "deconvolve", "diagnosis_pack", "diagnosis_step", "effectiveness", "known_part",
+           "remember_sent"]

@@ -150,31 +150,47 @@ def eso_fidelity(result: SimResult, window=(2.0, 30.0), stage_starts=(),
 
 
 def run_metrics(result: SimResult, window=(2.0, 30.0), *, stage_starts=(),
-                settle: float = FIDELITY_SETTLE) -> RunMetrics:
+                settle: float = FIDELITY_SETTLE, cut_to_run: bool = False) -> RunMetrics:
     """Compute :class:`RunMetrics` of ``result`` over ``window`` = (t0, t1) [s].
 
-    ``stage_starts`` and ``settle`` [s] are those of :func:`eso_fidelity`. A window
-    that ends after the run is cut to the run's end, with a warning, and the
-    metrics report the window they were computed on (never the one asked).
+    ``stage_starts`` and ``settle`` [s] are those of :func:`eso_fidelity`. The window must
+    lie inside the run (0 <= t0 < t1 <= its end, to half a step) and hold at least two
+    samples. With ``cut_to_run`` (a scenario's own window on a run shorter than it) a window
+    that ends after the run is cut to the run's end instead, with a warning; the metrics
+    always report the window they were computed on (never the one asked).
 
     Raises:
         InvalidType: ``result`` is not a SimResult, or ``window`` is not a pair of numbers.
-        InvalidParameter: a negative, non-finite or reversed window, or one that does
-            not overlap the run.
+        InvalidParameter: a negative, non-finite, reversed or empty window, or one that
+            is not inside the run (the message gives the run's span).
     """
     if not isinstance(result, SimResult):
         raise InvalidType(f"run_metrics needs a SimResult (from simulate), got {given(result)}.")
-    t0, t1 = metrics_window(window)
     t = result.arrays["t"]
-    diverged = result.divergence is not None
     end = float(result.metadata.get("duration", t[-1]))
-    if t0 > end + 1e-9:
-        raise InvalidParameter(f"metrics window ({t0:g}, {t1:g}) s starts after the run ends "
-                               f"({end:g} s): choose a window inside (0, {end:g}).")
-    if t1 > end + 1e-9 and not diverged:
-        logger.warning("metrics window (%g, %g) s ends after the run (%g s): the metrics cover "
-                       "(%g, %g) s", t0, t1, end, t0, end)
-        t1 = end
+    span = f"the run spans 0 to {end:g} s"
+    try:
+        t0, t1 = metrics_window(window)
+    except InvalidParameter as exc:
+        raise type(exc)(f"{str(exc).rstrip('.')}; {span}.") from None
+    diverged = result.divergence is not None
+    slack = 0.5 * float(result.dt)
+    inside = f"choose a window (t0, t1) with 0 <= t0 < t1 <= {end:g}"
+    if t0 >= end - slack:
+        raise InvalidParameter(f"metrics window ({t0:g}, {t1:g}) s starts at or after the run's "
+                               f"end: {span}; {inside}.")
+    if t1 > end + slack:
+        if not cut_to_run:
+            raise InvalidParameter(f"metrics window ({t0:g}, {t1:g}) s ends after the run: "
+                                   f"{span}; {inside}.")
+        if not diverged:
+            logger.warning("metrics window (%g, %g) s ends after the run (%g s): the metrics "
+                           "cover (%g, %g) s", t0, t1, end, t0, end)
+            t1 = end
+    if not diverged and int(result.window_mask(t0, t1).sum()) < 2:
+        raise InvalidParameter(f"metrics window ({t0:g}, {t1:g}) s holds fewer than 2 samples "
+                               f"of the run (dt = {result.dt:g} s): {span}; choose a window at "
+                               "least one step long.")
     if diverged:
         return _diverged_metrics(result, (t0, t1), settle)
     mask = result.window_mask(t0, t1)

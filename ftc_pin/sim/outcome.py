@@ -65,7 +65,7 @@ def run_outcome(controller, scenario, plant=None, *, keep_result: bool = False,
                           **extra)
     except FtcPinError as exc:
         return failed_outcome(exc)
-    metrics = run_metrics(result, scenario.metrics_window,
+    metrics = run_metrics(result, scenario.metrics_window, cut_to_run=True,
                           stage_starts=[s.start for s in scenario.stages])
     kept = result if keep_result else None
     divergence = result.divergence

@@ -12,6 +12,7 @@ x2(0) = 0; four stages:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -20,7 +21,7 @@ import numpy as np
 from ftc_pin._validation import check_memory, given, number, numeric_array, text, vector
 from ftc_pin.control.reference import SinusoidReference
 from ftc_pin.exceptions import InvalidParameter, InvalidType, ResourceLimit, UnknownJoint
-from ftc_pin.plant.actuators import Fault, Saturation, paper_faults
+from ftc_pin.plant.actuators import FAULT_KINDS, Fault, Saturation, paper_faults
 from ftc_pin.plant.disturbances import ExternalForce, Friction
 from ftc_pin.sim.integrators import tableau
 
@@ -128,6 +129,35 @@ class Scenario:
         object.__setattr__(self, "max_velocity",
                            number("max_velocity", self.max_velocity, low=0.0, low_open=True,
                                   allow_inf=True, unit="rad/s"))
+        for fault in self.faults:
+            self._check_fault_acts(fault)
+
+    def _check_fault_acts(self, fault) -> None:
+        """Refuse a fault that starts in the run but is active at no control sample k·dt.
+
+        The controller and the actuators are evaluated once per step and held (zero-order
+        hold), so a fault whose window [onset, end) lies between two samples would never act.
+        A fault that starts at or after the end of the run is left to :meth:`unreached`.
+
+        Raises:
+            InvalidParameter: the window holds no sample (the message gives the window, dt,
+                the samples either side, and the fix).
+        """
+        onset = getattr(fault, "onset", None)
+        if onset is None or not hasattr(fault, "active") or onset >= self.duration:
+            return
+        first = math.ceil(onset / self.dt)
+        ks = [k for k in (first - 1, first, first + 1) if 0 <= k <= self.n_steps]
+        if any(bool(fault.active(k * self.dt)) for k in ks):
+            return
+        kind = next((k for k, cls in FAULT_KINDS.items() if type(fault) is cls),
+                    type(fault).__name__)
+        before = math.floor(onset / self.dt + 1e-9) * self.dt
+        raise InvalidParameter(
+            f"the {kind} fault's window [{onset:g}, {fault.end:g}] s holds no control sample "
+            f"(they are dt = {self.dt:g} s apart, here at {before:g} s and "
+            f"{before + self.dt:g} s), so it would never act; lengthen it to at least "
+            f"dt = {self.dt:g} s, or lower dt.")
 
     def memory_estimate(self, nq: int, nv: int) -> int:
         """Bytes of one run's :class:`~ftc_pin.sim.result.SimResult` (its array table).

@@ -41,7 +41,8 @@ duration (its start to at most half of it), as the command line does::
     [gains.rules.ctc]              # a baseline's TuningRule constants (ftc-pin tune writes them)
     bandwidth_scale = 1.5
 
-Python 3.11's ``tomllib`` reads the file (``tomli`` on 3.10).
+Python 3.11's ``tomllib`` reads the file (``tomli`` on 3.10), as UTF-8; a UTF-8
+byte-order mark at its start (Windows editors save one) is accepted and skipped.
 """
 
 from __future__ import annotations
@@ -227,6 +228,9 @@ def _apply(data: dict, scenario: Scenario, gains: GainSet | None, source: str):
 def read_scenario_file(path) -> dict:
     """The parsed TOML mapping of a scenario file.
 
+    The file is read as UTF-8, a byte-order mark at its start skipped (TOML allows none, so
+    ``tomllib`` alone would stop at "line 1, column 1").
+
     Raises:
         ScenarioError: the name is empty, the file is missing, a folder, empty (0 bytes or
             blank), or not UTF-8 TOML.
@@ -239,7 +243,7 @@ def read_scenario_file(path) -> dict:
                             + (" (it is a folder)" if path.is_dir() else "")
                             + ". Check the path.")
     try:
-        content = path.read_text()
+        content = path.read_text(encoding="utf-8-sig")   # "-sig": a BOM is skipped
         if not content.strip():   # a 0-byte file is a failed write more often than a choice
             raise ScenarioError(f"scenario file '{path}' is empty ({path.stat().st_size} bytes): "
                                 "it changes nothing (a failed write?); give a file with at least "

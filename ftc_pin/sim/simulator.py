@@ -43,6 +43,7 @@ import numpy as np
 
 from ftc_pin.control.funnel import FUNNEL_EXIT, FUNNEL_RESTORED
 from ftc_pin.control.port import Controller
+from ftc_pin.control.recovery import check_accommodation
 from ftc_pin.exceptions import (
     InvalidParameter,
     InvalidType,
@@ -75,6 +76,7 @@ from ftc_pin.sim.steps import (
     Switches,
     Tableau,
     run_steps,
+    writable,
 )
 
 logger = logging.getLogger(__name__)
@@ -82,6 +84,9 @@ logger = logging.getLogger(__name__)
 ENGINES = ("auto", "python", "compiled")
 #: how the ESO measures the configuration (:func:`simulate`'s ``observer``)
 OBSERVER_SAMPLING = ("continuous", "sampled")
+#: how the API names accommodation on and the diagnoser off (:func:`check_accommodation`)
+API_SWITCHES = ("a controller whose Recovery accommodates",
+                "diagnosis=DiagnosisSettings(enabled=False)")
 
 
 @dataclass(frozen=True)
@@ -172,7 +177,10 @@ def simulate(controller: Controller, scenario: Scenario, plant=None, *,
         controller: BC, BCESO or FTBCESO (see :class:`~ftc_pin.control.gains.GainSet`);
             its :class:`~ftc_pin.control.recovery.Recovery` sets the step's switches.
         scenario: the :class:`~ftc_pin.sim.scenario.Scenario`.
-        plant: the simulated robot; default: the controller's own model.
+        plant: the simulated robot; default (None or "pinocchio"): the controller's own model.
+            "mujoco": :class:`~ftc_pin.plant.mujoco_plant.MujocoPlant` compiled from the
+            controller's URDF arm with the default options (for others pass
+            ``ftc_pin.MujocoPlant.from_robot(arm, ftc_pin.MujocoOptions(...))``).
             Must have the same joints as the controller's model.
         progress: called with the fraction done (0..1) about 100 times.
         check_initial_funnel: enforce Remark 2 before running.
@@ -197,6 +205,8 @@ def simulate(controller: Controller, scenario: Scenario, plant=None, *,
         The :class:`~ftc_pin.sim.result.SimResult`.
 
     Raises:
+        InvalidParameter: the controller's Recovery accommodates and the diagnoser is off
+            (accommodation acts on its findings).
         InitialErrorOutsideFunnel: e1(0) outside the funnel (Remark 2).
         SimulationDiverged: a non-finite value appeared (time, joint, last state), with
             ``on_divergence="raise"``.
@@ -217,6 +227,8 @@ def simulate(controller: Controller, scenario: Scenario, plant=None, *,
                                f"{observer!r}.")
     if not isinstance(diagnosis, DiagnosisSettings):
         raise InvalidType(f"diagnosis must be a DiagnosisSettings, got {type(diagnosis).__name__}.")
+    check_accommodation(controller.recovery.accommodates, diagnosis.enabled, API_SWITCHES)
+    plant = plant_by_name(plant, controller.model)
     run = _prepare(controller, scenario, plant, check_initial_funnel, observer == "sampled",
                    diagnosis)
     rec = Records(len(run.times) - 1, run.layout)
@@ -232,6 +244,43 @@ def simulate(controller: Controller, scenario: Scenario, plant=None, *,
         rec.truncate(rec.done + 1)      # rows 0..done are complete: the result stops there
         logger.info("%s diverged at t = %.4g s: %s", controller.name, exc.time, exc)
     return _assemble(run, rec, scenario, divergence)
+
+
+#: the plants :func:`simulate` builds by name
+PLANT_NAMES = ("pinocchio", "mujoco")
+_PLANT_HINT = ("None or 'pinocchio' (the controller's own model), 'mujoco', or a plant with the "
+               "controller's joints, e.g. ftc_pin.MujocoPlant.from_robot(arm, "
+               "ftc_pin.MujocoOptions(...))")
+
+
+def plant_by_name(plant, ctrl_model):
+    """The plant :func:`simulate` runs for its ``plant`` argument (a name, a model or None).
+
+    Raises:
+        InvalidParameter: an unknown name, or "pinocchio" for a model that is not Pinocchio's.
+        InvalidType: neither a name, None nor a model (no ``nq``/``nv``).
+        MujocoImportError: "mujoco" and MuJoCo cannot import the controller's arm.
+    """
+    if plant is None:
+        return None
+    if isinstance(plant, str):
+        name = plant.strip().lower()
+        if name not in PLANT_NAMES:
+            raise InvalidParameter(f"plant must be {_PLANT_HINT}; got {plant!r}.")
+        if name == "mujoco":
+            from ftc_pin.plant.mujoco_plant import MujocoPlant
+
+            return MujocoPlant.from_robot(ctrl_model)
+        from ftc_pin.model.robot_model import RobotModel
+
+        if not isinstance(ctrl_model, RobotModel):
+            raise InvalidParameter(f"plant='pinocchio': the controller's model is a "
+                                   f"{type(ctrl_model).__name__}, not a Pinocchio model; pass "
+                                   "plant=None to simulate that model itself.")
+        return None
+    if not all(hasattr(plant, attr) for attr in ("nq", "nv")):
+        raise InvalidType(f"plant must be {_PLANT_HINT}; got {type(plant).__name__}.")
+    return plant
 
 
 def _prepare(controller, scenario: Scenario, plant, check_initial_funnel: bool,
@@ -351,8 +400,9 @@ def _run_loop(models, run: RunInputs, rec: Records, progress) -> None:
     n = len(run.times) - 1
     y = run.y0.copy()
     y_next = np.empty_like(y)
-    packs = (plant_m, ctrl_m, run.dims, run.law, run.switches, run.observer, run.environment,
-             run.faults, run.diagnosis, run.funnel, run.reference, run.tableau, rec.pack(), y, y_next)
+    packs = writable((plant_m, ctrl_m, run.dims, run.law, run.switches, run.observer,
+                      run.environment, run.faults, run.diagnosis, run.funnel, run.reference,
+                      run.tableau, rec.pack(), y, y_next))
     chunk = max(1, (n + 1) // 100) if progress is not None else n + 1
     for k0 in range(0, n + 1, chunk):
         k1 = min(n + 1, k0 + chunk)
@@ -498,7 +548,8 @@ def _fail(run: RunInputs, rec: Records, k: int, status: int, y_next) -> None:
     rec.done = k - 1 if status == BAD_TORQUE else k
     q, _, v, _, _ = layout.split(rec.states[k])
     if status == BAD_TORQUE:
-        _diverged(run.times[k], run.names, rec.u[k], "commanded torque u", q, v)
+        _diverged(run.times[k], run.names, rec.u[k],
+                  f"the {run.controller.name} law's commanded torque u", q, v)
     t_next = run.times[k + 1]
     if not math.isfinite(y_next.sum()):
         label, values = next((lab, y_next[sl]) for lab, sl in layout.parts()

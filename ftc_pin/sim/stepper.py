@@ -17,7 +17,10 @@ bit for bit (``tests/test_stepper.py``).
 
 The reference is the scenario's, tabulated on its grid t_k = k·dt exactly as the simulator
 tabulates it; ``step`` must be called at t = k·dt, k = 0, 1, 2, … up to the scenario's
-duration (checked: another time is refused in one line).
+duration, one period after the last call (each call advances the ESO by one period dt: build
+the scenario with dt equal to the loop's period). Checked: another time — off the grid, not
+finite, repeated, going back or skipping periods — is refused in one line, and nothing advances.
+A continuous joint's (cos θ, sin θ) must be within :data:`UNIT_TOLERANCE` of the unit circle.
 
 The **fault diagnoser** (:mod:`ftc_pin.sim.diagnosis`) runs inside ``step`` as it does in the
 simulator — the same compiled function, on the measured q, v, the command it sent and the
@@ -33,12 +36,13 @@ from __future__ import annotations
 
 import logging
 import math
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 
-from ftc_pin.control.port import Controller
-from ftc_pin.exceptions import InvalidParameter, InvalidType, SimulationDiverged
+from ftc_pin.control.port import Controller, compiled_kernel
+from ftc_pin.control.recovery import check_accommodation
+from ftc_pin.exceptions import InvalidParameter, InvalidState, InvalidType, SimulationDiverged
 from ftc_pin.sim.diagnosis import (
     DEFAULT_DIAGNOSIS,
     HEALTHY,
@@ -51,6 +55,7 @@ from ftc_pin.sim.layout import BAD_TORQUE, StateLayout
 from ftc_pin.sim.model_kernels import native_kernel
 from ftc_pin.sim.scenario import Scenario
 from ftc_pin.sim.simulator import (
+    API_SWITCHES,
     controller_packs,
     model_gravity,
     rk_tableau,
@@ -62,9 +67,26 @@ from ftc_pin.sim.steps import (
     LawPack,
     compiled_engine,
     controller_step,
+    writable,
 )
 
 logger = logging.getLogger(__name__)
+
+#: how far the norm of a continuous joint's (cos θ, sin θ) may be from 1 [1] (a float32
+#: reading is within 1e-7): farther, the pair is refused; within it, put on the unit circle
+UNIT_TOLERANCE = 1e-6
+
+
+def unit_pairs(model) -> list[tuple[int, str]]:
+    """Each continuous joint's (index in q of its (cos θ, sin θ) pair, name).
+
+    Pinocchio's joints of nq = 2, nv = 1; none for a Euclidean model (nq == nv).
+    """
+    pin_model: Any = getattr(model, "model", None)
+    if model.is_euclidean or not hasattr(pin_model, "joints"):
+        return []
+    return [(int(j.idx_q), str(pin_model.names[j.id])) for j in list(pin_model.joints)[1:]
+            if j.nq == 2 and j.nv == 1]
 
 
 class ControllerStepper:
@@ -97,23 +119,27 @@ class ControllerStepper:
         if not isinstance(diagnosis, DiagnosisSettings):
             raise InvalidType(f"diagnosis must be a DiagnosisSettings, got "
                               f"{type(diagnosis).__name__}.")
+        check_accommodation(controller.recovery.accommodates, diagnosis.enabled, API_SWITCHES)
         self._diagnosis_settings = diagnosis
         model = controller.model
         self.controller = controller
         self.dt = float(scenario.dt)
         self._layout = StateLayout(model.nq, model.nv)
         nv = model.nv
-        self._reference = tabulate_reference(scenario, model, scenario.times())
-        _, self._rk = rk_tableau(scenario.integrator)
-        self._switches, self._observer, _ = controller_packs(controller, True)
+        self._reference = writable(tabulate_reference(scenario, model, scenario.times()))
+        self._rk = writable(rk_tableau(scenario.integrator)[1])
+        self._switches, self._observer, _ = writable(controller_packs(controller, True))
         limits = scenario.saturation.resolve(model)
-        self._env = scenario_environment(scenario, nv, limits)
+        self._env = writable(scenario_environment(scenario, nv, limits))
         self._dims = Dims(model.nq, nv, bool(model.is_euclidean), False)
         self._model, self._owner = model, None
         self._run = controller_step
+        self._pairs = unit_pairs(model)
         if engine != "python":
+            compiled_kernel(type(controller.law_params))    # a plain Python law: refused now
             try:
                 self._model, self._owner = native_kernel(model)
+                self._model = writable(self._model)
                 self._run = compiled_engine(type(controller.law_params), controller_step)
             except Exception as exc:  # noqa: BLE001 - the kernel's own errors say why
                 if engine == "compiled":
@@ -124,7 +150,7 @@ class ControllerStepper:
     def reset(self) -> None:
         """Forget everything: the next :meth:`step` starts the ESO, the funnel and the law anew."""
         nv = self.controller.model.nv
-        _, _, self._funnel = controller_packs(self.controller, True)
+        self._funnel = writable(controller_packs(self.controller, True)[2])
         self._law: LawPack | None = None
         self._y = np.zeros(self._layout.size)
         self._y_next = np.empty_like(self._y)
@@ -134,10 +160,10 @@ class ControllerStepper:
         self.funnel_events = 0
         self.observer_resets = 0
         recovery = self.controller.recovery
-        self._diag = diagnosis_pack(self._diagnosis_settings, nv, self.dt,
-                                    model_gravity(self.controller.model),
-                                    recovery.accommodate_effectiveness,
-                                    recovery.accommodate_lost_joint)
+        self._diag = writable(diagnosis_pack(self._diagnosis_settings, nv, self.dt,
+                                             model_gravity(self.controller.model),
+                                             recovery.accommodate_effectiveness,
+                                             recovery.accommodate_lost_joint))
         n = len(self._reference.times)
         self._diag_out = np.zeros((4, nv))
         self._diag_out[2] = 1.0
@@ -145,27 +171,75 @@ class ControllerStepper:
         self._alpha = np.ones((n, nv))
         self._bias = np.zeros((n, nv))
         self._called = np.zeros(n, dtype=bool)
+        self._last: int | None = None      # the step index of the last call
 
     def _index(self, t: float) -> int:
+        """The step index k of a call at ``t`` = k·dt, checked against the last call's."""
+        not_a_number = isinstance(t, (bool, str, bytes))
+        if not not_a_number:
+            try:
+                float(t)
+            except (TypeError, ValueError):
+                not_a_number = True
+        if not_a_number:
+            raise InvalidType(f"step(t={t!r}): the time must be a number of seconds, k·dt "
+                              f"(dt = {self.dt} s).")
+        if not math.isfinite(float(t)):
+            raise InvalidState(f"step(t={t!r}): the time must be finite, k·dt (dt = {self.dt} s); "
+                               "check the loop's clock.")
         k = int(round(float(t) / self.dt))
-        if not (math.isfinite(float(t)) and abs(k * self.dt - float(t)) <= 1e-9 * max(1.0, abs(t))):
+        if abs(k * self.dt - float(t)) > 1e-9 * max(1.0, abs(t)):
             raise InvalidParameter(f"step(t={t!r}): call at t = k·dt (dt = {self.dt} s).")
         if not 0 <= k < len(self._reference.times):
             raise InvalidParameter(f"step(t={t!r}) is beyond the scenario's reference "
                                    f"(0 … {self._reference.times[-1]} s); build the stepper with "
                                    "a longer scenario.")
+        last = self._last
+        if last is not None and k <= last:
+            raise InvalidParameter(f"step(t={t!r}) is not after the last call's t = "
+                                   f"{self._reference.times[last]:.6g} s: each call advances the "
+                                   "ESO by one period, so times must increase; reset() to start "
+                                   "again.")
+        if last is not None and k > last + 1:
+            raise InvalidParameter(
+                f"step(t={t!r}) comes {k - last} periods after the last call (t = "
+                f"{self._reference.times[last]:.6g} s), but each call advances the ESO by one "
+                f"period, this stepper's dt = {self.dt} s: call it every dt, or build the "
+                "scenario with dt equal to your loop's period (e.g. paper_scenario(dt=...)).")
         return k
+
+    def _configuration(self, t: float, q: np.ndarray) -> np.ndarray:
+        """The configuration q, each continuous joint's (cos θ, sin θ) checked, on the unit circle.
+
+        A pair whose norm is more than :data:`UNIT_TOLERANCE` from 1 is refused (no angle reads
+        so: (0, 0) is no angle at all); within it, a pair off by more than rounding (1e-12) is
+        divided by its norm, one within rounding is kept as measured (a simulator's own pairs,
+        bit for bit).
+        """
+        for s, name in self._pairs:
+            norm = math.hypot(q[s], q[s + 1])
+            if abs(norm - 1.0) > UNIT_TOLERANCE:
+                raise InvalidState(
+                    f"step(t={t!r}): continuous joint {name} has (cos, sin) = ({q[s]:.6g}, "
+                    f"{q[s + 1]:.6g}), norm {norm:.6g}, not on the unit circle (within "
+                    f"{UNIT_TOLERANCE:g}); give (cos θ, sin θ) of the measured angle θ.")
+            if abs(norm - 1.0) > 1e-12:
+                q[s] /= norm
+                q[s + 1] /= norm
+        return q
 
     def step(self, t: float, q, v) -> np.ndarray:
         """The command u [N·m], shape (nv,), for the measured q (nq,) and v (nv,) at t = k·dt.
 
         Raises:
-            InvalidParameter: t off the grid or beyond the reference; q or v of the wrong size.
+            InvalidParameter: t off the grid, beyond the reference, not after the last call's
+                or more than one period after it; q or v of the wrong size or not finite.
+            InvalidState: t not finite; a continuous joint's (cos, sin) off the unit circle.
             SimulationDiverged: the law's command is not finite.
         """
         k = self._index(t)
         model, layout = self.controller.model, self._layout
-        q = np.asarray(q, dtype=float).reshape(-1)
+        q = np.array(q, dtype=float).reshape(-1)
         v = np.asarray(v, dtype=float).reshape(-1)
         if q.shape != (model.nq,) or v.shape != (model.nv,):
             raise InvalidParameter(f"step: q must have {model.nq} and v {model.nv} entries, got "
@@ -173,12 +247,13 @@ class ControllerStepper:
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
             raise InvalidParameter(f"step(t={t!r}): the measured q and v must be finite, got "
                                    f"q={q.tolist()}, v={v.tolist()}; check the sensor reading.")
+        q = self._configuration(t, q)
         y = self._y
         if self._law is None:             # the first call: ESO at (q, v, 0), as the simulator
             x1, x2, x3 = self.controller.observer.initial_state(q, v)
             e0 = self.controller.tracking_error(q, self._reference.q[k])
             state = np.ascontiguousarray(self.controller.initial_law_state(e0, v), dtype=float)
-            self._law = LawPack(self.controller.law_params, state, np.zeros(model.nv))
+            self._law = writable(LawPack(self.controller.law_params, state, np.zeros(model.nv)))
             y[:] = layout.pack(q, x1, v, x2, x3)
         y[layout.q] = q
         y[layout.v] = v
@@ -193,6 +268,7 @@ class ControllerStepper:
                 self._entry = next(iter(overloads.values())).entry_point
         else:
             status, events, reset = self._entry(*args)
+        self._last = k                    # the ESO, the funnel and the law have advanced
         self.funnel_events |= int(events)
         self.observer_resets += int(bool(reset))
         out = self._diag_out
@@ -200,7 +276,8 @@ class ControllerStepper:
         self._called[k] = True
         if status == BAD_TORQUE:
             bad = int(np.flatnonzero(~np.isfinite(self._u))[0])
-            raise SimulationDiverged(float(t), model.joint_names[bad], "commanded torque u",
+            raise SimulationDiverged(float(t), model.joint_names[bad],
+                                     f"the {self.controller.name} law's commanded torque u",
                                      {"q": np.array2string(q, precision=4),
                                       "v": np.array2string(v, precision=4)})
         return self._u.copy()

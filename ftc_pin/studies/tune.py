@@ -52,12 +52,12 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ftc_pin._outputs import write_text
-from ftc_pin._validation import number
+from ftc_pin._validation import given, number
 from ftc_pin.control.funnel import Funnel
 from ftc_pin.control.gains import GainSet
 from ftc_pin.control.registry import import_laws, law_modules, tuning_space
 from ftc_pin.control.tuning_space import TunedGain, TuningVariable
-from ftc_pin.exceptions import InvalidParameter, RunFailed
+from ftc_pin.exceptions import InvalidParameter, InvalidType, RunFailed
 from ftc_pin.sim.outcome import run_outcome
 from ftc_pin.sim.scenario import Scenario
 
@@ -75,6 +75,28 @@ def default_space(controller: str, base: GainSet) -> tuple[TuningVariable, ...]:
         InvalidParameter: unknown controller, or one that declares no tuning space.
     """
     return tuning_space(controller).variables(base)
+
+
+def checked_space(space, controller: str, base: GainSet) -> tuple[TuningVariable, ...]:
+    """``space`` as a tuple of TuningVariables, or the controller's own (None).
+
+    Raises:
+        InvalidParameter: an empty space (nothing to tune).
+        InvalidType: an entry that is not a TuningVariable.
+    """
+    if space is None:
+        return default_space(controller, base)
+    if isinstance(space, (str, bytes, TuningVariable)) or not hasattr(space, "__iter__"):
+        raise InvalidType(f"space must be a sequence of TuningVariable, got {given(space)}.")
+    variables = tuple(space)
+    if not variables:
+        raise InvalidParameter(f"the tuning space is empty, so there is nothing to tune: give at "
+                               f"least one TuningVariable, or space=None for {controller}'s own "
+                               "(default_space(controller, base)).")
+    for v in variables:
+        if not isinstance(v, TuningVariable):
+            raise InvalidType(f"space must hold TuningVariable entries, got {given(v)}.")
+    return variables
 
 
 def apply(base: GainSet, space: Sequence[TuningVariable], x, *,
@@ -183,17 +205,18 @@ def tune(source, scenario: Scenario, base: GainSet, *, controller: str = "ftbces
         progress: called with (generation, best J) after each generation.
 
     Raises:
+        InvalidParameter: a bad payload, workers, generations (a whole number >= 0), popsize
+            (a whole number >= 1), or an empty space.
         RunFailed: every evaluation diverged or could not start (no gains to return).
     """
     payload = number("payload", payload, low=0.0, unit="kg")
     workers = number("workers", workers, low=1, integer=True)
+    generations = number("generations", generations, low=0, integer=True)
+    popsize = number("popsize", popsize, low=1, integer=True)
     from scipy.optimize import differential_evolution
 
     kind = str(controller).lower()
-    variables = tuple(space) if space is not None else default_space(kind, base)
-    space = variables
-    if int(generations) < 0 or int(popsize) < 1:
-        raise InvalidParameter("generations must be >= 0 and popsize >= 1.")
+    space = checked_space(space, kind, base)
     x0 = start_vector(base, space, controller=kind)
     bounds = [(v.low, v.high) for v in space]
     pool = None
@@ -419,7 +442,7 @@ def tune_on_samples(campaign, base: GainSet, *, controller: str, budget: int,
     budget = number("budget", budget, low=2 * population, integer=True)
     seed = number("seed", seed, low=0, integer=True)
     workers = number("workers", workers, low=1, integer=True)
-    space = tuple(space) if space is not None else default_space(kind, base)
+    space = checked_space(space, kind, base)
     generations = budget // population - 1
     lows = np.array([v.low for v in space])
     highs = np.array([v.high for v in space])
