@@ -18,6 +18,8 @@ from ftc_pin.model.payload import with_payload
 from ftc_pin.plant.mujoco_import import INERTIA_FLOOR, check_inertias
 from ftc_pin.plant.mujoco_plant import MujocoOptions, MujocoPlant
 
+pytestmark = pytest.mark.compat  # run at the newest and lowest allowed versions in CI (.ci/run)
+
 pytest.importorskip("mujoco")
 
 PARITY_ARMS = ("paper", "ur5", "panda")

@@ -6,7 +6,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from ftc_pin._cache import numba_cache_dir
+
+pytestmark = pytest.mark.compat  # run at the newest and lowest allowed versions in CI (.ci/run)
 
 
 def _tree(root: Path, kernel: str, other: str) -> Path:

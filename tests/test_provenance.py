@@ -21,6 +21,8 @@ from ftc_pin.provenance import (
     write_provenance,
 )
 
+pytestmark = pytest.mark.compat  # run at the newest and lowest allowed versions in CI (.ci/run)
+
 ROOT = Path(__file__).resolve().parents[1]
 
 

@@ -8,6 +8,8 @@ from conftest import ARMS, PANDA_FINGERS, random_configuration
 
 import ftc_pin
 
+pytestmark = pytest.mark.compat  # run at the newest and lowest allowed versions in CI (.ci/run)
+
 N_STATES = 20
 
 

@@ -7,6 +7,8 @@ import pytest
 
 import ftc_pin
 
+pytestmark = pytest.mark.compat  # run at the newest and lowest allowed versions in CI (.ci/run)
+
 N_STATES = 1000
 
 
