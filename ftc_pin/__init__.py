@@ -25,6 +25,13 @@ _EXPORTS = {
     "GainSet": "ftc_pin.control.gains",
     "MujocoOptions": "ftc_pin.plant.mujoco_plant",
     "MujocoPlant": "ftc_pin.plant.mujoco_plant",
+    "ObserverGains": "ftc_pin.control.observer",
+    "ControllerStepper": "ftc_pin.sim.stepper",
+    "Campaign": "ftc_pin.campaign.campaign",
+    "run_campaign": "ftc_pin.campaign.run",
+    "register_controller": "ftc_pin.control.registry",
+    "register_kernel": "ftc_pin.control.port",
+    "build_controller": "ftc_pin.control.registry",
     "PAPER_GAINS": "ftc_pin.presets.paper",
     "Recovery": "ftc_pin.control.recovery",
     "RobotModel": "ftc_pin.model.robot_model",
@@ -58,12 +65,19 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:   # for type checkers and IDEs: the same names, eagerly
+    from ftc_pin.campaign.campaign import Campaign  # noqa: F401
+    from ftc_pin.campaign.run import run_campaign  # noqa: F401
     from ftc_pin.control.backstepping import BacksteppingController, BacksteppingGains  # noqa: F401
     from ftc_pin.control.funnel import Funnel  # noqa: F401
     from ftc_pin.control.gains import GainSet  # noqa: F401
-    from ftc_pin.control.port import Controller  # noqa: F401
+    from ftc_pin.control.observer import ObserverGains  # noqa: F401
+    from ftc_pin.control.port import Controller, register_kernel  # noqa: F401
     from ftc_pin.control.recovery import Recovery  # noqa: F401
-    from ftc_pin.control.registry import controller_names  # noqa: F401
+    from ftc_pin.control.registry import (  # noqa: F401
+        build_controller,
+        controller_names,
+        register_controller,
+    )
     from ftc_pin.model.robot_model import DynamicsTerms, RobotModel, example_robot_names  # noqa: F401
     from ftc_pin.model.two_link import TwoLinkParameters, TwoLinkPointMass  # noqa: F401
     from ftc_pin.plant.mujoco_plant import MujocoOptions, MujocoPlant  # noqa: F401
@@ -73,3 +87,4 @@ if TYPE_CHECKING:   # for type checkers and IDEs: the same names, eagerly
     from ftc_pin.sim.result import SimResult  # noqa: F401
     from ftc_pin.sim.scenario import Scenario, paper_scenario  # noqa: F401
     from ftc_pin.sim.simulator import simulate  # noqa: F401
+    from ftc_pin.sim.stepper import ControllerStepper  # noqa: F401

@@ -112,21 +112,25 @@ def _law(model, name, params):
                       observer_gains=ObserverGains(PAPER_GAINS.eso_bandwidth))
 
 
-def test_a_plain_python_kernel_is_refused_by_the_compiled_engine_in_one_line(
+def test_a_plain_python_kernel_runs_by_default_and_is_refused_by_the_compiled_engine(
         two_link_urdf_model):
-    """The default engine ended in numba's 74-line TypingError; now one line naming the fixes
-    (njit, or engine='python', with which it runs)."""
+    """The default engine ended in numba's 74-line TypingError, then in a refusal; now "auto"
+    runs a plain-Python law in the Python engine, and engine="compiled" refuses it in one line
+    naming the fixes (njit, or engine='python')."""
     controller = _law(two_link_urdf_model, "plain_pd", PlainParams(np.full(2, 400.0)))
     scenario = paper_scenario(duration=0.05)
-    for run in (lambda: simulate(controller, scenario),
-                lambda: simulate(controller, scenario, engine="compiled"),
-                lambda: ControllerStepper(controller, scenario)):
+    for run in (lambda: simulate(controller, scenario, engine="compiled"),
+                lambda: ControllerStepper(controller, scenario, engine="compiled")):
         with pytest.raises(InvalidParameter, match="plain Python function") as info:
             run()
         message = str(info.value)
         assert "\n" not in message and "njit" in message and "engine='python'" in message
     result = simulate(controller, scenario, engine="python")
     assert np.all(np.isfinite(result.u)) and np.abs(result.u).max() > 0
+    assert np.array_equal(simulate(controller, scenario).u, result.u)
+    stepper = ControllerStepper(controller, scenario)
+    q0, v0 = scenario.initial_state(two_link_urdf_model)
+    assert np.array_equal(stepper.step(0.0, q0, v0), result.u[0])
 
 
 def test_a_command_entry_the_kernel_leaves_unwritten_stops_the_run(two_link_urdf_model):

@@ -164,6 +164,7 @@ def _extra_commands():
     from ftc_pin.cli import (
         bench,
         campaign,
+        controllers,
         kernel,
         publish,
         reproduce,
@@ -175,7 +176,8 @@ def _extra_commands():
     )
 
     return [reproduce.register, simulate.register, snapshot.register, bench.register,
-            campaign.register, tune.register, kernel.register, survey.register, study.register,
+            campaign.register, tune.register, kernel.register, controllers.register,
+            survey.register, study.register,
             publish.register]
 
 

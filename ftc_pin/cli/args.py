@@ -66,7 +66,7 @@ def bounded_int(label: str, low: int, high: int):
 
 
 def controller_list(text: str) -> tuple[str, ...]:
-    """--controller NAMES: 'all' or registered names separated by commas."""
+    """--controller NAMES: 'all' or controllers separated by commas (names, FILE.py:NAME, pkg.mod:NAME)."""
     from ftc_pin.control.registry import parse_controllers
 
     try:
@@ -76,6 +76,19 @@ def controller_list(text: str) -> tuple[str, ...]:
 
 
 controller_list.__name__ = "controller names"
+
+
+def controller_one(text: str) -> str:
+    """--controller NAME: a registered name, path/to/file.py:NAME or package.module:NAME."""
+    from ftc_pin.control.registry import parse_controller
+
+    try:
+        return parse_controller(text)
+    except FtcPinError as exc:
+        raise argparse.ArgumentTypeError(str(exc).rstrip(".")) from None
+
+
+controller_one.__name__ = "controller"
 
 
 def workers_int(text: str) -> int:

@@ -8,7 +8,7 @@ import math
 
 from ftc_pin._outputs import OutputFolder, write_text
 from ftc_pin._validation import output_file
-from ftc_pin.control.registry import controller_names, tuning_space
+from ftc_pin.control.registry import controller_entry, controller_names, tuning_space
 from ftc_pin.exceptions import UsageError
 from ftc_pin.studies.tune import MIN_POPULATION, default_space, tune, write_gains_toml
 
@@ -159,6 +159,7 @@ def register(sub) -> None:
         add_force,
         bounded_int,
         controller_list,
+        controller_one,
         max_workers,
         nonnegative_float,
         nonnegative_int,
@@ -172,8 +173,11 @@ def register(sub) -> None:
                                     "over the compiled simulator, or every controller alike "
                                     "and compare them on held-out samples (--controllers)")
     add_arm_arguments(p)
-    p.add_argument("--controller", choices=controller_names(), default=None,
-                   help="tune this controller on the arm's scenario (default ftbceso)")
+    p.add_argument("--controller", type=controller_one, default=None, metavar="NAME",
+                   help="tune this controller on the arm's scenario (default ftbceso; a "
+                        "registered name, path/to/file.py:NAME or package.module:NAME; tunable: "
+                        + ", ".join(n for n in controller_names()
+                                    if controller_entry(n).tuning_space is not None) + ")")
     p.add_argument("--controllers", nargs="+", type=controller_list, default=None,
                    metavar="NAMES",
                    help="tuned vs tuned: tune these ('all' or names) with the same optimiser, "

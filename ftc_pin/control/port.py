@@ -110,6 +110,12 @@ def kernel_for(params) -> Callable:
                                "ftc_pin.control.port.register_kernel(params_type, kernel).") from None
 
 
+def is_compiled(params_type: type) -> bool:
+    """True when the kernel of ``params_type`` is a numba dispatcher (the compiled engine's kind)."""
+    kernel = kernel_for(params_type)
+    return bool(getattr(numba_config, "DISABLE_JIT", False) or isinstance(kernel, Dispatcher))
+
+
 def compiled_kernel(params_type: type) -> Callable:
     """The kernel of ``params_type``, checked to be one the compiled engine can call.
 
@@ -118,7 +124,7 @@ def compiled_kernel(params_type: type) -> Callable:
             compiled with numba's ``njit``), which the compiled engine cannot call.
     """
     kernel = kernel_for(params_type)
-    if not (getattr(numba_config, "DISABLE_JIT", False) or isinstance(kernel, Dispatcher)):
+    if not is_compiled(params_type):
         name = getattr(kernel, "__qualname__", repr(kernel))
         raise InvalidParameter(f"the law kernel {name} of {params_type.__qualname__} is a plain "
                                "Python function, which the compiled engine cannot call: decorate "

@@ -10,8 +10,10 @@ measured against and the ESO bandwidth — a baseline derives its own parameters
 these by its documented rule) and the :class:`~ftc_pin.control.recovery.Recovery` switches, and
 returns a :class:`~ftc_pin.control.port.Controller`.
 
-The laws shipped with ftc_pin are imported on the first look-up (:data:`BUILTIN_LAWS`); a law
-of your own registers when its module is imported.
+The laws shipped with ftc_pin are imported on the first look-up (:data:`BUILTIN_LAWS`), then
+the installed plugin packages' law modules (entry points); a law of your own registers when its
+module is imported — by you, or by naming it ``FILE.py:NAME`` / ``pkg.mod:NAME`` wherever a
+controller is named (:func:`parse_controller`; :mod:`ftc_pin.control.sources`).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import re
 from dataclasses import dataclass
 from typing import Any, Callable
 
+from ftc_pin.control import sources
 from ftc_pin.exceptions import InvalidParameter
 
 #: the modules of the laws shipped with ftc_pin (each registers its controllers on import)
@@ -46,8 +49,9 @@ class ControllerEntry:
         summary: one line for help texts and tables.
         reference: the source of the law (a citation).
         family: the group it belongs to in tables ("paper" for BC, BCESO, FTBCESO; "baseline").
-        module: the module that registered it (imported by a campaign's workers, so a law of
-            your own runs on a process pool or a Dask cluster too).
+        module: how to import the module that registered it (its name, or ``file:`` and its
+            path: :func:`~ftc_pin.control.sources.reference_of`), imported by a campaign's
+            workers, so a law of your own runs on a process pool or a Dask cluster too.
         tuning_space: what ``ftc-pin tune`` may move
             (:class:`~ftc_pin.control.tuning_space.TuningSpace`), or None: not tunable.
     """
@@ -59,6 +63,7 @@ class ControllerEntry:
     family: str
     module: str
     tuning_space: Any = None
+    origin: str = "built-in"
 
 
 _ENTRIES: dict[str, ControllerEntry] = {}
@@ -92,8 +97,10 @@ def register_controller(name: str, build: Callable, *, summary: str, reference: 
     if old is not None and old.build is not build:
         raise InvalidParameter(f"controller '{key}' is registered already ({old.summary}); "
                                "register yours under another name.")
+    module = getattr(build, "__module__", "") or ""
     _ENTRIES[key] = ControllerEntry(key, build, summary, reference, family,
-                                    getattr(build, "__module__", "") or "", tuning_space)
+                                    sources.reference_of(module), tuning_space,
+                                    sources.origin_of(module, module in BUILTIN_LAWS))
 
 
 def _load_builtins() -> None:
@@ -106,6 +113,7 @@ def _load_builtins() -> None:
         for module in BUILTIN_LAWS:
             importlib.import_module(module)
         _loaded = True
+        sources.load_plugins()      # installed packages' laws (entry points), after the built-ins
     finally:
         _loading = False
 
@@ -115,6 +123,11 @@ def controller_names() -> tuple[str, ...]:
     _load_builtins()
     paper = [n for n, e in _ENTRIES.items() if e.family == "paper"]
     return tuple(paper + [n for n in _ENTRIES if n not in paper])
+
+
+def registered_names() -> tuple[str, ...]:
+    """The names registered so far, in registration order (loads nothing)."""
+    return tuple(_ENTRIES)
 
 
 def controller_entry(name: str) -> ControllerEntry:
@@ -158,18 +171,28 @@ def law_modules(names) -> tuple[str, ...]:
 
 
 def import_laws(modules) -> None:
-    """Import law modules (in a worker process, before it builds their controllers)."""
+    """Import law modules by reference (in a worker process, before it builds their controllers).
+
+    A reference is a module name or ``file:`` and a path (:func:`~ftc_pin.control.sources.
+    reference_of`).
+    """
     for module in modules:
-        importlib.import_module(module)
+        sources.import_reference(module)
+
+
+def parse_controller(text: str) -> str:
+    """One controller: a registered name, ``FILE.py:NAME`` or ``pkg.mod:NAME`` → its name."""
+    text = str(text).strip()
+    if sources.is_source_spec(text):
+        return sources.load_spec(text)
+    return controller_entry(text).name
 
 
 def parse_controllers(text: str) -> tuple[str, ...]:
-    """``"all"`` or a comma-separated list of names → the names, checked (for the CLI)."""
+    """``"all"`` or a comma-separated list of controllers (:func:`parse_controller`) → names."""
     if str(text).strip().lower() == "all":
         return controller_names()
-    names = tuple(n.strip().lower() for n in str(text).split(",") if n.strip())
-    if not names:
+    items = [n.strip() for n in str(text).split(",") if n.strip()]
+    if not items:
         raise InvalidParameter("no controller named; give 'all' or names separated by commas.")
-    for n in names:
-        controller_entry(n)
-    return names
+    return tuple(parse_controller(n) for n in items)

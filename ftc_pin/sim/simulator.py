@@ -42,7 +42,7 @@ from typing import Callable, cast
 import numpy as np
 
 from ftc_pin.control.funnel import FUNNEL_EXIT, FUNNEL_RESTORED
-from ftc_pin.control.port import Controller
+from ftc_pin.control.port import Controller, is_compiled
 from ftc_pin.control.recovery import check_accommodation
 from ftc_pin.exceptions import (
     InvalidParameter,
@@ -188,7 +188,8 @@ def simulate(controller: Controller, scenario: Scenario, plant=None, *,
             runs the same step compiled whole (:mod:`ftc_pin.sim.steps`:
             numba and Pinocchio's C++, the same trajectory bit for bit, 4-15x
             faster); "auto" (default) takes "compiled" when the model allows
-            it and the kernel builds, else "python" (logged).
+            it, the law's kernel is compiled (njit) and the shim builds, else
+            "python" (logged): a plain-Python law runs, in the Python engine.
         on_divergence: "raise" (default) raises SimulationDiverged; "record"
             returns the result up to the last finite step, with
             :attr:`SimResult.divergence` saying when, where and why (a diverged
@@ -483,6 +484,9 @@ def _engine_models(engine: str, plant, ctrl_model, law_type: type, dt: float):
     if engine not in ENGINES:
         raise InvalidParameter(f"unknown engine '{engine}'; choose one of {', '.join(ENGINES)}.")
     if engine == "python":
+        return run_steps, plant, ctrl_model
+    if engine == "auto" and not is_compiled(law_type):
+        logger.info("the %s law is plain Python: it runs in the Python engine", law_type.__name__)
         return run_steps, plant, ctrl_model
     if not _compilable(plant) or not _compilable(ctrl_model):
         if engine == "compiled":

@@ -40,7 +40,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ftc_pin.control.port import Controller, compiled_kernel
+from ftc_pin.control.port import Controller, compiled_kernel, is_compiled
 from ftc_pin.control.recovery import check_accommodation
 from ftc_pin.exceptions import InvalidParameter, InvalidState, InvalidType, SimulationDiverged
 from ftc_pin.sim.diagnosis import (
@@ -135,8 +135,9 @@ class ControllerStepper:
         self._model, self._owner = model, None
         self._run = controller_step
         self._pairs = unit_pairs(model)
-        if engine != "python":
-            compiled_kernel(type(controller.law_params))    # a plain Python law: refused now
+        law_type = type(controller.law_params)
+        if engine == "compiled" or (engine == "auto" and is_compiled(law_type)):
+            compiled_kernel(law_type)      # a plain Python law: refused now, with "compiled"
             try:
                 self._model, self._owner = native_kernel(model)
                 self._model = writable(self._model)

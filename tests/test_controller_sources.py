@@ -1,0 +1,154 @@
+"""A controller from a file, a module or an installed plugin package, without editing ftc_pin."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ftc_pin import PAPER_GAINS, paper_scenario, simulate
+from ftc_pin.campaign import Campaign, read_table
+from ftc_pin.campaign.run import run_campaign
+from ftc_pin.campaign.source import RobotSource
+from ftc_pin.control.registry import controller_entry, parse_controller, parse_controllers
+from ftc_pin.control.sources import ControllerSourceError
+
+ROOT = Path(__file__).resolve().parents[1]
+PLUGIN = ROOT / "examples" / "plugin_package"
+
+#: a plain-Python PD + gravity law in a file of the user's (no numba), registered as NAME
+LAW = textwrap.dedent('''
+    from typing import NamedTuple
+    import numpy as np
+    from ftc_pin import Controller, ObserverGains, register_controller, register_kernel
+
+    class {cls}(NamedTuple):
+        kp: np.ndarray
+
+    def law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out):
+        out[0] = G - p.kp * e1 - 40.0 * (v - xd_dot)
+        out[1] = e1
+
+    def build(model, gains, recovery):
+        return Controller(model, name="{name}", params={cls}(np.full(model.nv, 400.0)),
+                          funnel=gains.funnel, observer_gains=ObserverGains(gains.eso_bandwidth),
+                          recovery=recovery)
+
+    register_kernel({cls}, law)
+    register_controller("{name}", build, summary="PD + gravity from a file", reference="test")
+''')
+
+
+def _law_file(folder: Path, name: str) -> Path:
+    path = folder / f"{name}_law.py"
+    path.write_text(LAW.format(name=name, cls=name.title().replace("_", "") + "Params"))
+    return path
+
+
+def test_a_file_law_is_named_by_path_and_runs_as_plain_python(tmp_path, two_link_urdf_model):
+    path = _law_file(tmp_path, "file_pd")
+    assert parse_controller(f"{path}:file_pd") == "file_pd"
+    assert parse_controller(f"{path}:FILE_PD") == "file_pd"           # loaded once, same entry
+    entry = controller_entry("file_pd")
+    assert entry.module == f"file:{path.resolve()}" and entry.origin == f"file {path.resolve()}"
+    controller = PAPER_GAINS.controller("file_pd", two_link_urdf_model)
+    scenario = paper_scenario(duration=0.2)
+    auto = simulate(controller, scenario)              # "auto": a plain-Python law, Python engine
+    python = simulate(controller, scenario, engine="python")
+    assert np.array_equal(auto.q, python.q)
+    k = 50                                             # the law's own command, independently
+    expected = (two_link_urdf_model.gravity(auto.q[k]) - 400.0 * auto.e[k]
+                - 40.0 * (auto.v[k] - auto.v_ref[k]))
+    np.testing.assert_allclose(auto.u[k], np.clip(expected, -100, 100), rtol=0, atol=1e-9)
+
+
+def test_a_module_law_is_named_by_its_dotted_name(tmp_path, monkeypatch):
+    package = tmp_path / "my_laws"
+    package.mkdir()
+    (package / "__init__.py").write_text("")
+    _law_file(package, "module_pd").rename(package / "pd.py")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert parse_controllers("my_laws.pd:module_pd, ftbceso") == ("module_pd", "ftbceso")
+    assert controller_entry("module_pd").module == "my_laws.pd"
+
+
+@pytest.mark.parametrize("spec, match", [
+    ("{tmp}/missing.py:x", r"missing.py does not exist"),
+    ("{tmp}/notes.txt:x", r"is not a .py file"),
+    ("{tmp}/raises.py:x", r"importing controller file .*raises.py failed: ZeroDivisionError"),
+    ("{tmp}/other_law.py:wrong", r"registers no controller 'wrong' \(it registers: other\)"),
+    ("{tmp}/clash.py:ctc", r"controller 'ctc' is registered already"),
+    ("no_such_pkg_xyz.laws:x", r"no module named 'no_such_pkg_xyz'"),
+    (":x", r"FILE.py:NAME"),
+])
+def test_a_bad_source_is_refused_in_one_line(tmp_path, spec, match):
+    (tmp_path / "notes.txt").write_text("x")
+    (tmp_path / "raises.py").write_text("1 / 0\n")
+    _law_file(tmp_path, "other").rename(tmp_path / "other_law.py")
+    (tmp_path / "clash.py").write_text(LAW.format(name="ctc", cls="ClashParams"))
+    with pytest.raises(ControllerSourceError if "ctc" not in spec else ValueError,
+                       match=match) as info:
+        parse_controller(spec.format(tmp=tmp_path))
+    assert "\n" not in str(info.value)
+    assert controller_entry("ctc").origin == "built-in"          # the built-in stays whole
+
+
+def test_the_cli_runs_a_file_law_and_refuses_a_bad_one_with_exit_2(tmp_path):
+    path = _law_file(tmp_path, "cli_pd")
+    out = tmp_path / "run"
+    ok = subprocess.run([sys.executable, "-m", "ftc_pin", "simulate", "--paper", "--controller",
+                         f"{path}:cli_pd", "--duration", "0.2", "--out", str(out)],
+                        capture_output=True, text=True)
+    assert ok.returncode == 0, ok.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert "cli_pd" in json.dumps(metrics)
+    bad = subprocess.run([sys.executable, "-m", "ftc_pin", "simulate", "--paper", "--controller",
+                          f"{tmp_path}/nope.py:cli_pd", "--duration", "0.2"],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2
+    assert len(bad.stderr.strip().splitlines()) == 1 and "nope.py does not exist" in bad.stderr
+
+
+def test_a_file_law_runs_in_a_campaign_on_a_process_pool(tmp_path):
+    path = _law_file(tmp_path, "pool_pd")
+    name = parse_controller(f"{path}:pool_pd")
+    camp = Campaign.create(RobotSource("paper"), controllers=(name,), runs=2, seed=3,
+                           batch_size=1,
+                           scenario=paper_scenario(duration=0.5, metrics_window=(0.1, 0.5)))
+    assert f"file:{path.resolve()}" in camp.law_modules
+    result = run_campaign(camp, tmp_path / "camp", workers=2, plots=False)
+    rows = read_table(result.table)
+    assert len(rows) == 2 and all(r["status"] == "ok" for r in rows), [r["error"] for r in rows]
+
+
+@pytest.mark.slow
+def test_a_pip_installed_plugin_is_listed_and_runs(tmp_path):
+    """The example plugin package, installed by pip into a folder of its own, is found through
+    its entry point by a fresh interpreter: listed, and run in a campaign on a process pool."""
+    target = tmp_path / "site"
+    install = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps",
+                              "--target", str(target), str(PLUGIN)],
+                             capture_output=True, text=True)
+    assert install.returncode == 0, install.stderr
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(target), str(ROOT)])}
+    listed = subprocess.run([sys.executable, "-m", "ftc_pin", "controllers", "--json"],
+                            capture_output=True, text=True, env=env)
+    assert listed.returncode == 0, listed.stderr
+    rows = {r["name"]: r for r in json.loads(listed.stdout)}
+    assert rows["plugin_pd"]["origin"] == "plugin ftc-pin-pd-plugin 0.1.0"
+    assert rows["plugin_pd"]["compiled"] is False and rows["ftbceso"]["compiled"] is True
+    out = tmp_path / "camp"
+    run = subprocess.run([sys.executable, "-m", "ftc_pin", "campaign", "--paper",
+                          "--controllers", "plugin_pd,bc", "--runs", "4", "--workers", "2",
+                          "--duration", "0.5", "--no-plots", "--out", str(out)],
+                         capture_output=True, text=True, env=env)
+    assert run.returncode == 0, run.stderr
+    table = next(out.glob("*.csv"))
+    plugin_rows = [r for r in read_table(table) if r["controller"] == "plugin_pd"]
+    assert len(plugin_rows) == 4 and all(r["status"] == "ok" for r in plugin_rows)
