@@ -298,3 +298,84 @@ def test_a_limit_of_zeros_is_an_exporters_placeholder_not_a_fixed_joint(tmp_path
     robot = load_arm(path, effort_limit=20.0)
     assert robot.joint_names == ["joint1", "joint2"]
     assert any("joint2" in w and "not set" in w for w in robot.intake.warnings)
+
+
+# ------------------------------------------------ issue 37: XML the strict parse refused or misnamed
+
+def test_undeclared_namespace_prefixes_are_ignored_with_one_line():
+    """drake:/gz: attributes and elements never declared: the arm of the declared file, one line said.
+
+    The reference is the same file with xmlns:drake and xmlns:gz declared (what Pinocchio and
+    yourdfpy read as it is): the same joints, masses, limits and dynamics.
+    """
+    robot = load_arm(fixture("foreign_namespace.urdf"))
+    declared = load_arm(fixture("foreign_namespace_declared.urdf"))
+    assert (robot.model.nq, robot.model.nv) == (declared.model.nq, declared.model.nv) == (2, 2)
+    assert robot.joint_names == declared.joint_names == ["shoulder", "elbow"]
+    masses = [inertia.mass for inertia in robot.model.inertias]
+    assert masses == [inertia.mass for inertia in declared.model.inertias]
+    assert masses[1:] == [2.0, 1.25]          # the fixture's <mass> values, base fixed
+    assert robot.effort_limit == pytest.approx([60.0, 30.0])
+    assert robot.end_effector == declared.end_effector == "tool0"
+    q = np.array([0.3, -0.7])
+    np.testing.assert_array_equal(robot.mass_matrix(q), declared.mass_matrix(q))
+    said = [line for line in robot.intake.lines() if "never declared" in line]
+    assert len(said) == 1, robot.intake.lines()
+    assert "drake, gz" in said[0] and "2 elements, 3 attributes" in said[0]   # counted by hand
+    assert not [line for line in declared.intake.lines() if "declared" in line]
+
+
+def test_the_text_handed_on_for_undeclared_prefixes_loads_in_every_reader(tmp_path):
+    """The declared text goes to Pinocchio, yourdfpy reads it, and MuJoCo's plant is Pinocchio's arm."""
+    from ftc_pin.model.urdf_checks import FOREIGN_NAMESPACE, read_urdf
+    from ftc_pin.plant.mujoco_plant import MujocoPlant
+
+    text = read_urdf(fixture("foreign_namespace.urdf")).text
+    assert f'xmlns:drake="{FOREIGN_NAMESPACE}1"' in text and f'xmlns:gz="{FOREIGN_NAMESPACE}2"' in text
+    assert pin.buildModelFromXML(text).nq == 2
+    yourdfpy = pytest.importorskip("yourdfpy")
+    copy = tmp_path / "declared.urdf"
+    copy.write_text(text)
+    assert sorted(yourdfpy.URDF.load(str(copy), load_meshes=False).actuated_joint_names) == [
+        "elbow", "shoulder"]
+    robot = load_arm(fixture("foreign_namespace.urdf"))
+    plant = MujocoPlant.from_robot(robot)
+    for q in (np.array([0.3, -0.7]), np.array([-1.2, 2.0])):
+        np.testing.assert_allclose(plant.mass_matrix(q), robot.mass_matrix(q), atol=1e-12)
+
+
+def test_the_arm_with_undeclared_prefixes_runs(tmp_path, capsys):
+    """`simulate --urdf` of it: exit 0, the prefixes said once on stdout, nothing on stderr."""
+    code = main(["simulate", "--urdf", fixture("foreign_namespace.urdf"), "--duration", "0.05",
+                 "--controller", "bc", "--out", str(tmp_path / "run")])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    assert sum("never declared" in line for line in out.splitlines()) == 1
+    assert "never declared" not in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("name", ["malformed_xacro_comment.urdf", "arm_xacro_export.urdf"])
+def test_a_broken_file_that_mentions_xacro_is_not_called_xacro(name, tmp_path, capsys):
+    """Broken XML from xacro's output (its comment, its xmlns:xacro, a file name with 'xacro'):
+    the message names the XML error, not "an unexpanded xacro file"."""
+    path = tmp_path / name
+    path.write_text((FIXTURES / "malformed_xacro_comment.urdf").read_text())
+    code, err = _one_line(["dynamics", "--urdf", path], capsys)
+    assert code == 2 and len(err) == 1, err
+    assert "not well-formed XML (mismatched tag: line 19" in err[0]
+    assert "unexpanded xacro" not in err[0] and "Expand it" not in err[0]
+
+
+def test_a_real_unexpanded_xacro_file_is_called_so(tmp_path, capsys):
+    """Macros and ${} without xmlns:xacro (an unbound prefix), and with it: "an unexpanded xacro file"."""
+    plain = fixture("unexpanded.urdf.xacro")
+    code, err = _one_line(["dynamics", "--urdf", plain], capsys)
+    assert code == 2 and len(err) == 1, err
+    assert "it is an unexpanded xacro file (element <xacro:property>" in err[0]
+    assert "`xacro robot.urdf.xacro > robot.urdf`" in err[0]
+    declared = tmp_path / "declared.urdf.xacro"
+    declared.write_text(Path(plain).read_text().replace(
+        '<robot name="arm">', '<robot name="arm" xmlns:xacro="http://www.ros.org/wiki/xacro">'))
+    code, err = _one_line(["dynamics", "--urdf", declared], capsys)
+    assert code == 2 and len(err) == 1, err
+    assert "it is an unexpanded xacro file (element <xacro:property>)" in err[0]

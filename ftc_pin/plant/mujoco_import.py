@@ -56,6 +56,7 @@ import pinocchio as pin
 
 from ftc_pin.exceptions import MujocoImportError
 from ftc_pin.model.robot_model import RobotModel, frame_id
+from ftc_pin.model.urdf_checks import parse_urdf_xml
 
 logger = logging.getLogger(__name__)
 
@@ -134,7 +135,9 @@ def mujoco_urdf_text(urdf_path: str | Path, ee_frame: str, *, payload: float | N
         (text, the end-effector link or None when ``ee_frame`` names neither, links given the
         inertia floor).
     """
-    root = ET.parse(str(urdf_path)).getroot()
+    text = Path(urdf_path).read_text(encoding="utf-8", errors="replace")
+    root = parse_urdf_xml(text, urdf_path)[0]
+    _strip_foreign(root)
     for link in root.iter("link"):
         for tag in ("visual", "collision"):
             for element in link.findall(tag):
@@ -154,6 +157,19 @@ def mujoco_urdf_text(urdf_path: str | Path, ee_frame: str, *, payload: float | N
                   strippath="true", inertiafromgeom="false", balanceinertia="false",
                   autolimits="true")
     return ET.tostring(root, encoding="unicode"), ee_link, floored
+
+
+def _strip_foreign(root: ET.Element) -> None:
+    """Remove the elements and attributes in any XML namespace: other tools' extensions.
+
+    MuJoCo's URDF reader has no use for them, and ElementTree would write them as ``ns0:…``.
+    """
+    for parent in root.iter():
+        for child in list(parent):
+            if isinstance(child.tag, str) and child.tag.startswith("{"):
+                parent.remove(child)
+        for key in [k for k in parent.attrib if k.startswith("{")]:
+            del parent.attrib[key]
 
 
 def _add_payload(root: ET.Element, link: str, mass: float) -> None:
