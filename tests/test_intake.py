@@ -379,3 +379,26 @@ def test_a_real_unexpanded_xacro_file_is_called_so(tmp_path, capsys):
     code, err = _one_line(["dynamics", "--urdf", declared], capsys)
     assert code == 2 and len(err) == 1, err
     assert "it is an unexpanded xacro file (element <xacro:property>)" in err[0]
+
+
+def test_a_generic_file_name_shows_the_robot_name(tmp_path, capsys):
+    """model.urdf is the arm "pick_arm" (its <robot name>); a telling file name keeps its stem."""
+    import ftc_pin
+    from ftc_pin.experiments.survey import parse_entries
+
+    path = fixture("model.urdf")
+    assert load_arm(path).name == "pick_arm"
+    assert load_arm(path).intake.robot_name == "pick_arm"
+    assert ftc_pin.RobotModel.from_urdf(path, load_visuals=False).name == "pick_arm"
+    assert ftc_pin.RobotModel.from_urdf(path, name="mine", load_visuals=False).name == "mine"
+    assert [e.label for e in parse_entries([path])] == ["pick_arm"]
+    assert main(["dynamics", "--urdf", path]) == 0
+    assert capsys.readouterr().out.startswith("robot: pick_arm ")
+    text = Path(path).read_text()
+    for stem, robot_name, shown in (("left_picker", "pick_arm", "left_picker"),
+                                    ("robot", "robot", "robot"),       # both generic: the stem
+                                    ("urdf", "", "urdf")):             # no <robot name>
+        copy = tmp_path / f"{stem}.urdf"
+        copy.write_text(text.replace('<robot name="pick_arm">', f'<robot name="{robot_name}">'))
+        assert load_arm(copy).name == shown
+        assert [e.label for e in parse_entries([str(copy)])] == [shown]

@@ -99,10 +99,12 @@ def default_corpus() -> list[SurveyEntry]:
 
 def parse_entries(items) -> list[SurveyEntry]:
     """Entries from command-line words: an existing path (or a *.urdf) is a URDF, else a robot name."""
+    from ftc_pin.model.urdf_checks import arm_label
+
     out = []
     for item in items:
         if item.endswith(".urdf") or Path(item).exists():
-            out.append(SurveyEntry(Path(item).stem, "path", urdf=item))
+            out.append(SurveyEntry(arm_label(item), "path", urdf=item))
         else:
             out.append(SurveyEntry(item, "example-robot-data", robot=item))
     return out

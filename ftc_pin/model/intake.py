@@ -91,7 +91,7 @@ from ftc_pin.model.robot_model import (
     lock_joints,
     urdf_package_dirs,
 )
-from ftc_pin.model.urdf_checks import NoInertia, NotSerialArm, read_urdf
+from ftc_pin.model.urdf_checks import NoInertia, NotSerialArm, arm_label, read_urdf
 
 logger = logging.getLogger(__name__)
 
@@ -432,7 +432,7 @@ def load_arm(urdf=None, robot: str | None = None, *, lock=None, ee: str | None =
     else:
         text = read_urdf(urdf)
         path, srdf_home = text.path, None
-        label, source = path.stem, "urdf"
+        label, source = arm_label(path, text.robot_name), "urdf"
         package_dirs = urdf_package_dirs(path)
         full, visual = build_from_text(text, label, package_dirs, load_visuals)
     notices.extend(text.warnings)

@@ -48,7 +48,7 @@ from ftc_pin.model.building import (
     urdf_package_dirs,
 )
 from ftc_pin.model.intake_report import IntakeReport
-from ftc_pin.model.urdf_checks import read_urdf
+from ftc_pin.model.urdf_checks import arm_label, read_urdf
 
 logger = logging.getLogger(__name__)
 
@@ -201,7 +201,8 @@ class RobotModel:
             end_effector: frame name; default: a body frame whose name looks like
                 a tool frame (tcp, tool0, end_effector, eef, ee_link), else the last
                 body frame that is not carried by a locked joint.
-            name: label; default: the file's stem.
+            name: label; default: the file's stem, or its ``<robot name>`` when the stem is
+                generic (``model.urdf``: :func:`~ftc_pin.model.urdf_checks.arm_label`).
             home: reference configuration of the *full* model, shape (nq_full,).
             load_visuals: also build the visual geometry (needed for snapshots).
 
@@ -213,7 +214,7 @@ class RobotModel:
             raise InvalidType(f"the URDF path must be a file name (str or Path), got {given(path)}.")
         text = read_urdf(path)   # the file, read and checked once (physical validity too)
         path = text.path
-        label = name or path.stem
+        label = name or arm_label(path, text.robot_name)
         if package_dirs is None:
             package_dirs = urdf_package_dirs(path)
         dirs = [str(p) for p in package_dirs]

@@ -111,6 +111,38 @@ def read_urdf(path) -> UrdfText:
                     warnings=tuple(warnings))
 
 
+#: File stems that say nothing about the arm (``model.urdf``): it is shown by its <robot name>.
+GENERIC_STEMS = frozenset({"model", "robot", "urdf", "description", "robot_description",
+                           "urdf_model", "robot_model", "default", "main", "output", "out",
+                           "untitled", "generated", "export", "exported"})
+
+
+def arm_label(path, robot_name: str | None = None) -> str:
+    """The name an arm read from ``path`` is shown and recorded by.
+
+    The file's stem, unless it is generic (:data:`GENERIC_STEMS`: ``model.urdf``,
+    ``robot.urdf``): then the ``<robot name>`` (``robot_name``, or read from the file when
+    None), when it has one that is not generic too.
+    """
+    stem = Path(path).stem
+    if stem.lower() not in GENERIC_STEMS:
+        return stem
+    if robot_name is None:
+        robot_name = _robot_name_in(Path(path))
+    name = " ".join(robot_name.split())
+    return name if name and name.lower() not in GENERIC_STEMS else stem
+
+
+def _robot_name_in(path: Path) -> str:
+    """The ``<robot name>`` of a file, read without parsing it ("" when there is none)."""
+    try:
+        head = path.read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return ""
+    match = re.search(r"<robot\b[^>]*?\sname\s*=\s*[\"']([^\"']*)[\"']", _COMMENT.sub("", head))
+    return match.group(1) if match else ""
+
+
 def _limit_fix(name: str, kind: str | None) -> str:
     """How to give joint ``name`` (revolute or prismatic) the <limit> urdfdom requires."""
     if kind == "prismatic":
@@ -350,5 +382,5 @@ def check_physical(root, source: str, warnings: list | None = None) -> dict:
     return masses
 
 
-__all__ = ["FOREIGN_NAMESPACE", "NoInertia", "NotSerialArm", "PhysicallyInvalid", "UrdfText",
-           "check_physical", "parse_urdf_xml", "read_urdf"]
+__all__ = ["FOREIGN_NAMESPACE", "GENERIC_STEMS", "NoInertia", "NotSerialArm", "PhysicallyInvalid", "UrdfText",
+           "arm_label", "check_physical", "parse_urdf_xml", "read_urdf"]
