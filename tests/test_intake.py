@@ -402,3 +402,67 @@ def test_a_generic_file_name_shows_the_robot_name(tmp_path, capsys):
         copy.write_text(text.replace('<robot name="pick_arm">', f'<robot name="{robot_name}">'))
         assert load_arm(copy).name == shown
         assert [e.label for e in parse_entries([str(copy)])] == [shown]
+
+
+def test_a_prismatic_joint_is_in_m_and_n_in_every_label(tmp_path, monkeypatch, capsys):
+    """The lift (prismatic, a JointModelPZ) is in m and N: figures, metrics.json, the table's
+    error columns and the intake's effort line; the revolute joints stay in rad and N·m."""
+    import json
+
+    import ftc_pin.sim.plots as plots
+
+    robot = load_arm(fixture("prismatic_lift.urdf"))
+    assert [j.shortname() for j in robot.model.joints[1:]] == ["JointModelPZ", "JointModelRY",
+                                                               "JointModelRY"]
+    assert [(u.position, u.effort) for u in robot.joint_units] == [("m", "N"), ("rad", "N·m"),
+                                                                   ("rad", "N·m")]
+    (estimated,) = [line for line in robot.intake.notices if "estimated for" in line]
+    assert "lift 370 N, shoulder 47 N·m:" in estimated and "50 (m/s² or rad/s²)" in estimated
+    labels = {}
+    save = plots.save_figure
+
+    def keep_labels(fig, path, **kw):
+        labels[Path(path).name] = [ax.get_ylabel() for ax in fig.axes if ax.get_ylabel()]
+        return save(fig, path, **kw)
+
+    monkeypatch.setattr(plots, "save_figure", keep_labels)
+    out = tmp_path / "run"
+    code = main(["simulate", "--urdf", fixture("prismatic_lift.urdf"), "--duration", "0.05",
+                 "--controller", "bc", "--out", str(out)])
+    stdout, err = capsys.readouterr()
+    assert code == 0, err
+    expected = {"fig4.png": ["lift\n[m]", "shoulder\n[rad]", "elbow\n[rad]"],
+                "fig5.png": ["$e_{1}$ lift\n[m]", "$e_{1}$ shoulder\n[rad]", "$e_{1}$ elbow\n[rad]"],
+                "fig6.png": ["$u$ lift\n[N]", "$u$ shoulder\n[N·m]", "$u$ elbow\n[N·m]"],
+                "fig7.png": ["lift\n[m]", "shoulder\n[rad]", "elbow\n[rad]"],
+                "fig8.png": ["$\\Delta d$ lift\n[N]", "$\\Delta d$ shoulder\n[N·m]",
+                             "$\\Delta d$ elbow\n[N·m]"]}
+    assert labels == expected
+    summary = json.loads((out / "metrics.json").read_text())
+    assert summary["joint_units"] == [
+        {"kind": "prismatic", "position": "m", "velocity": "m/s", "effort": "N"},
+        {"kind": "revolute", "position": "rad", "velocity": "rad/s", "effort": "N·m"},
+        {"kind": "revolute", "position": "rad", "velocity": "rad/s", "effort": "N·m"}]
+    assert "ISE [m², rad²]" in stdout and "IAE [m, rad]" in stdout and "[rad²]" not in stdout
+    assert main(["dynamics", "--urdf", fixture("prismatic_lift.urdf")]) == 0
+    assert "prismatic joints (q in m, v in m/s, G in N; " in capsys.readouterr().out
+
+
+def test_a_revolute_arm_keeps_its_labels():
+    """The paper's arm (revolute): rad and N·m everywhere, the table's header as it always was."""
+    import ftc_pin
+    from ftc_pin.experiments.arm_runs import summary_table
+    from ftc_pin.model.units import REVOLUTE
+
+    robot = ftc_pin.RobotModel.from_urdf(ftc_pin.two_link_urdf(), load_visuals=False)
+    assert robot.joint_units == (REVOLUTE, REVOLUTE)
+    entry = {"status": "ok", "ise": 1.0, "iae": 2.0, "max_abs_error": 3.0, "funnel_violations": 0,
+             "funnel_resets": 0, "saturation_time": 0.0}
+    for units in (None, [REVOLUTE.as_dict()] * 2):
+        table = summary_table({"robot": "paper", "joint_names": ["joint1", "joint2"],
+                               "joint_units": units, "end_effector": "ee", "window": [2.0, 30.0],
+                               "controllers": {"bc": entry}}).splitlines()
+        assert table[1] == ("controller   ISE [rad²]  IAE [rad]  max|e| [rad]  funnel exits  resets"
+                            "  sat. time [s]  status")
+        assert table[2] == ("bc              1.00000      2.000      3.00e+00             0       0"
+                            "          0.000  ok")

@@ -68,6 +68,7 @@ def _version() -> str:
 def cmd_dynamics(args) -> int:
     """``ftc-pin dynamics``: M(q), C(q, v), G(q) of an arm at one state."""
     from ftc_pin.cli.args import configuration, require_finite, robot_from_args
+    from ftc_pin.model.units import units_of
 
     robot, _ = robot_from_args(args)
     q = configuration(robot, args.q) if args.q is not None else np.asarray(robot.home)
@@ -79,6 +80,10 @@ def cmd_dynamics(args) -> int:
     np.set_printoptions(precision=6, suppress=True, linewidth=120)
     print(f"robot: {robot.name}  nq={robot.nq} nv={robot.nv}  end-effector: {robot.end_effector}")
     print("joints:", ", ".join(robot.joint_names))
+    prismatic = [n for n, u in zip(robot.joint_names, units_of(robot)) if u.kind == "prismatic"]
+    if prismatic:   # the labels below are those of the revolute joints
+        print("prismatic joints (q in m, v in m/s, G in N; M in kg or kg m with another joint):",
+              ", ".join(prismatic))
     print("q =", q)
     print("v =", v)
     print("M(q) [kg m^2] =\n", robot.mass_matrix(q))

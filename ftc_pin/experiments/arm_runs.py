@@ -79,15 +79,18 @@ def write_outputs(run: dict, robot, out_dir, *, plant=None, figures=True, extra=
     applies; called directly, the folder's own earlier files of a run are replaced and
     no other file is touched.
     """
+    from ftc_pin.model.units import units_of
     from ftc_pin.sim.plots import write_paper_figures
 
     out = Path(out_dir)
+    units = units_of(robot)
     scenario, gains, results = run["scenario"], run["gains"], run["results"]
     plant_settings = next(iter(results.values())).metadata.get("plant") or {}
     summary = {
         "robot": robot.name,
         "urdf": str(getattr(robot, "urdf_path", None)),
         "joint_names": list(robot.joint_names),
+        "joint_units": [u.as_dict() for u in units],   # rad and N·m, or m and N (prismatic)
         "locked_joints": list(getattr(robot, "locked_joints", ())),
         "end_effector": robot.end_effector,
         "window": [scenario.metrics_window[0], min(scenario.metrics_window[1], scenario.duration)],
@@ -109,7 +112,8 @@ def write_outputs(run: dict, robot, out_dir, *, plant=None, figures=True, extra=
         write_text(out / "metrics.json", json.dumps(summary, indent=2))
         if figures:
             write_paper_figures(results, out, stages=[s.start for s in scenario.stages],
-                                observer_run="ftbceso" if "ftbceso" in results else next(iter(results)))
+                                observer_run="ftbceso" if "ftbceso" in results else next(iter(results)),
+                                units=units)
     return summary
 
 
@@ -141,14 +145,22 @@ def _json_safe(event: dict) -> dict:
             for k, v in event.items()}
 
 
+def _units(summary: dict):
+    """The summary's units per joint (all revolute when it records none)."""
+    from ftc_pin.model.units import from_dicts
+
+    return from_dicts(summary.get("joint_units"), len(summary["joint_names"]))
+
+
 def diagnosis_lines(summary: dict) -> list[str]:
     """One printed line per fault diagnosis of each controller's run."""
     lines = []
+    effort = dict(zip(summary["joint_names"], (u.effort for u in _units(summary))))
     for kind, m in summary["controllers"].items():
         for e in m.get("diagnosis") or []:
             est = (f", α̂ = {e['effectiveness']:.3f}" if e["kind"] == "loss_of_effectiveness"
-                   else f", ũ̂ = {e['bias']:.3g} N·m" if e["kind"] in ("bias", "lock_in_place")
-                   else "")
+                   else f", ũ̂ = {e['bias']:.3g} {effort.get(e['joint'], 'N·m')}"
+                   if e["kind"] in ("bias", "lock_in_place") else "")
             cleared = "" if e["cleared"] is None else f", cleared at {e['cleared']:.3f} s"
             lines.append(f"{kind}: fault diagnosed at t = {e['t']:.3f} s on {e['joint']}: "
                          f"{e['kind'].replace('_', ' ')}{est}{cleared}")
@@ -156,19 +168,29 @@ def diagnosis_lines(summary: dict) -> list[str]:
 
 
 def summary_table(summary: dict) -> str:
-    """Terminal table of one arm's runs (a diverged controller's row says when and why)."""
+    """Terminal table of one arm's runs (a diverged controller's row says when and why).
+
+    The error columns are labelled in the joints' units (rad; m for prismatic joints; both
+    when the arm has both: the indices sum over joints).
+    """
+    from ftc_pin.model.units import combined
+
+    units = _units(summary)
+    heads = (f"ISE [{combined(units, power='²')}]", f"IAE [{combined(units)}]",
+             f"max|e| [{combined(units)}]")
+    w1, w2, w3 = (max(width, len(head) + 2) for width, head in zip((13, 11, 14), heads))
     lines = [f"{summary['robot']}: {len(summary['joint_names'])} joints, end-effector "
              f"{summary['end_effector']}, window {summary['window'][0]:g}–{summary['window'][1]:g} s",
-             f"{'controller':10s}{'ISE [rad²]':>13s}{'IAE [rad]':>11s}{'max|e| [rad]':>14s}"
+             f"{'controller':10s}{heads[0]:>{w1}s}{heads[1]:>{w2}s}{heads[2]:>{w3}s}"
              f"{'funnel exits':>14s}{'resets':>8s}{'sat. time [s]':>15s}  status"]
     for kind, m in summary["controllers"].items():
         if m["status"] != "ok":
-            lines.append(f"{kind:10s}{'—':>13s}{'—':>11s}{'—':>14s}{m['funnel_violations']:14d}"
+            lines.append(f"{kind:10s}{'—':>{w1}s}{'—':>{w2}s}{'—':>{w3}s}{m['funnel_violations']:14d}"
                          f"{m['funnel_resets']:8d}{m['saturation_time']:15.3f}  diverged at "
                          f"t = {m['diverged_at']:.4g} s")
             continue
         lost = m.get("lost_joints") or []
-        lines.append(f"{kind:10s}{m['ise']:13.5f}{m['iae']:11.3f}{m['max_abs_error']:14.2e}"
+        lines.append(f"{kind:10s}{m['ise']:{w1}.5f}{m['iae']:{w2}.3f}{m['max_abs_error']:{w3}.2e}"
                      f"{m['funnel_violations']:14d}{m['funnel_resets']:8d}"
                      f"{m['saturation_time']:15.3f}  "
                      + ("ok" if not lost else f"ok, lost joint(s): {', '.join(lost)} "

@@ -364,9 +364,15 @@ def _decide_effort_limits(probe: RobotModel, home: np.ndarray, effort_limit: flo
         return limits, "urdf", (), notices
     guess = estimate_effort_limits(probe, home=home)
     limits[missing] = guess[missing]
-    notices.append("effort limits estimated for "
-                   + ", ".join(f"{names[i]} {limits[i]:g}" for i in missing)
-                   + " N·m: 2·max|G| + 50 rad/s²·max M_ii over sampled configurations")
+    effort = [probe.joint_units[i].effort for i in missing]
+    if len(set(effort)) == 1:   # one unit: said once, after the list
+        listed = ", ".join(f"{names[i]} {limits[i]:g}" for i in missing) + f" {effort[0]}"
+    else:                       # revolute and prismatic joints: N·m and N, per joint
+        listed = ", ".join(f"{names[i]} {limits[i]:g} {u}" for i, u in zip(missing, effort))
+    accels = list(dict.fromkeys(probe.joint_units[i].position + "/s²" for i in missing))
+    accel = accels[0] if len(accels) == 1 else f"({' or '.join(accels)})"
+    notices.append(f"effort limits estimated for {listed}: 2·max|G| + 50 {accel}·max M_ii over "
+                   "sampled configurations")
     source = "estimated" if len(missing) == probe.nv else "urdf+estimated"
     return limits, source, tuple(names[i] for i in missing), notices
 

@@ -326,6 +326,16 @@ class RobotModel:
         return names
 
     @property
+    def joint_units(self):
+        """Units per velocity index, for labels: rad and N·m, or m and N for a prismatic joint.
+
+        A tuple of :class:`~ftc_pin.model.units.JointUnits`, shape (nv,).
+        """
+        from ftc_pin.model.units import joint_units
+
+        return joint_units(self.model)
+
+    @property
     def lower_position_limit(self) -> np.ndarray:
         """Lower position limits, shape (nq,) [rad or m]."""
         return self.model.lowerPositionLimit.copy()

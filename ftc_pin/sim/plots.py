@@ -124,9 +124,10 @@ def _mark_divergence(ax, kind: str, result, values) -> None:
                 color=_style(kind).get("color", "k"))
 
 
-def figure_outputs(results: dict, stages=()):
-    """Fig. 4: q_i(t) of each controller against the reference [rad]."""
+def figure_outputs(results: dict, stages=(), units=None):
+    """Fig. 4: q_i(t) of each controller against the reference [rad, or m: ``units``]."""
     first = _base(results)
+    units = _units(units, first.nv)
     fig, axes = _axes(first.nv, "Fig. 4 — joint outputs and reference")
     t = first.t
     ref = _angles(first, "q_ref")
@@ -136,14 +137,15 @@ def figure_outputs(results: dict, stages=()):
             ax.plot(r.t, _angles(r, "q")[:, i], **_run_style(kind, r))
             _mark_divergence(ax, kind, r, _angles(r, "q")[:, i])
         _limit_to_finished(ax, results, lambda r, i=i: _angles(r, "q")[:, i])
-        ax.set_ylabel(f"{first.joint_names[i]}\n[rad]")
+        ax.set_ylabel(f"{first.joint_names[i]}\n[{units[i].position}]")
         _stages(ax, stages)
     return _finish(fig, axes)
 
 
-def figure_errors(results: dict, stages=(), zoom=(2.0, None)):
-    """Fig. 5: e1_i(t) with the funnel bounds −σ1 μ, σ2 μ [rad], and a zoomed inset."""
+def figure_errors(results: dict, stages=(), zoom=(2.0, None), units=None):
+    """Fig. 5: e1_i(t) with the funnel bounds −σ1 μ, σ2 μ [rad, or m], and a zoomed inset."""
     first = _base(results)
+    units = _units(units, first.nv)
     fig, axes = _axes(first.nv, "Fig. 5 — tracking errors inside the funnel", 2.6)
     t = first.t
     t0 = zoom[0]
@@ -156,7 +158,7 @@ def figure_errors(results: dict, stages=(), zoom=(2.0, None)):
             ax.plot(r.t, r.e[:, i], **_run_style(kind, r))
             _mark_divergence(ax, kind, r, r.e[:, i])
         _limit_to_finished(ax, results, lambda r, i=i: r.e[:, i])
-        ax.set_ylabel(f"$e_{{1}}$ {first.joint_names[i]}\n[rad]")
+        ax.set_ylabel(f"$e_{{1}}$ {first.joint_names[i]}\n[{units[i].position}]")
         _stages(ax, stages)
         # zoomed inset of the errors after the transient
         inset = ax.inset_axes([0.42, 0.50, 0.56, 0.46], zorder=10)
@@ -181,35 +183,38 @@ def figure_errors(results: dict, stages=(), zoom=(2.0, None)):
     return _finish(fig, axes)
 
 
-def figure_controls(results: dict, stages=()):
-    """Fig. 6: commanded u_i(t) [N·m]."""
+def figure_controls(results: dict, stages=(), units=None):
+    """Fig. 6: commanded u_i(t) [N·m, or N]."""
     first = _base(results)
+    units = _units(units, first.nv)
     fig, axes = _axes(first.nv, "Fig. 6 — control signals (commanded u)")
     for i, ax in enumerate(axes):
         for kind, r in results.items():
             ax.plot(r.t, r.u[:, i], **_run_style(kind, r))
             _mark_divergence(ax, kind, r, r.u[:, i])
         _limit_to_finished(ax, results, lambda r, i=i: r.u[:, i])
-        ax.set_ylabel(f"$u$ {first.joint_names[i]}\n[N·m]")
+        ax.set_ylabel(f"$u$ {first.joint_names[i]}\n[{units[i].effort}]")
         _stages(ax, stages)
     return _finish(fig, axes)
 
 
-def figure_observer(result, stages=()):
-    """Fig. 7: measured q_i against the ESO estimate x̂1_i [rad]."""
+def figure_observer(result, stages=(), units=None):
+    """Fig. 7: measured q_i against the ESO estimate x̂1_i [rad, or m]."""
+    units = _units(units, result.nv)
     fig, axes = _axes(result.nv, f"Fig. 7 — measured and ESO-estimated positions ({result.controller})")
     q = _angles(result, "q")
     for i, ax in enumerate(axes):
         ax.plot(result.t, q[:, i], color="k", linewidth=1.6, label="measured $x_1$")
         ax.plot(result.t, result.x_hat[:, 0, i], color="tab:red", linestyle="--", linewidth=1.0,
                 label=r"ESO $\hat x_1$")
-        ax.set_ylabel(f"{result.joint_names[i]}\n[rad]")
+        ax.set_ylabel(f"{result.joint_names[i]}\n[{units[i].position}]")
         _stages(ax, stages)
     return _finish(fig, axes)
 
 
-def figure_disturbance(result, stages=()):
-    """Fig. 8: true lumped uncertainty Δd (16) and the ESO estimate −M x̂3 [N·m]."""
+def figure_disturbance(result, stages=(), units=None):
+    """Fig. 8: true lumped uncertainty Δd (16) and the ESO estimate −M x̂3 [N·m, or N]."""
+    units = _units(units, result.nv)
     fig, axes = _axes(result.nv, f"Fig. 8 — lumped uncertainty and ESO estimate ({result.controller})")
     for i, ax in enumerate(axes):
         ax.plot(result.t, result.disturbance[:, i], color="k", linewidth=1.4,
@@ -219,9 +224,16 @@ def figure_disturbance(result, stages=()):
         lo, hi = np.percentile(result.disturbance[:, i], [0.5, 99.5])
         pad = 0.3 * max(hi - lo, 1e-3)
         ax.set_ylim(lo - pad, hi + pad)
-        ax.set_ylabel(rf"$\Delta d$ {result.joint_names[i]}" + "\n[N·m]")
+        ax.set_ylabel(rf"$\Delta d$ {result.joint_names[i]}" + f"\n[{units[i].effort}]")
         _stages(ax, stages)
     return _finish(fig, axes)
+
+
+def _units(units, nv: int) -> tuple:
+    """``units`` as a tuple of nv :class:`~ftc_pin.model.units.JointUnits`; None: all revolute."""
+    from ftc_pin.model.units import REVOLUTE
+
+    return (REVOLUTE,) * nv if units is None else tuple(units)
 
 
 def _angles(result, key: str) -> np.ndarray:
@@ -230,17 +242,21 @@ def _angles(result, key: str) -> np.ndarray:
 
 
 def write_paper_figures(results: dict, out_dir, stages=(10.0, 15.0, 20.0), observer_run="ftbceso",
-                        dpi=120) -> list[Path]:
-    """Write fig4.png … fig8.png into ``out_dir`` (each atomically); returns their paths."""
+                        dpi=120, units=None) -> list[Path]:
+    """Write fig4.png … fig8.png into ``out_dir`` (each atomically); returns their paths.
+
+    ``units``: per joint (:class:`~ftc_pin.model.units.JointUnits`), for the axis labels;
+    None: every joint revolute (rad, N·m).
+    """
     plt = _pyplot()
     out_dir = Path(out_dir)
     observed = results.get(observer_run) or next(iter(results.values()))
     figures = [
-        ("fig4.png", figure_outputs(results, stages)),
-        ("fig5.png", figure_errors(results, stages)),
-        ("fig6.png", figure_controls(results, stages)),
-        ("fig7.png", figure_observer(observed, stages)),
-        ("fig8.png", figure_disturbance(observed, stages)),
+        ("fig4.png", figure_outputs(results, stages, units=units)),
+        ("fig5.png", figure_errors(results, stages, units=units)),
+        ("fig6.png", figure_controls(results, stages, units=units)),
+        ("fig7.png", figure_observer(observed, stages, units=units)),
+        ("fig8.png", figure_disturbance(observed, stages, units=units)),
     ]
     paths = []
     for name, fig in figures:
