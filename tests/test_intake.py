@@ -466,3 +466,19 @@ def test_a_revolute_arm_keeps_its_labels():
                             "  sat. time [s]  status")
         assert table[2] == ("bc              1.00000      2.000      3.00e+00             0       0"
                             "          0.000  ok")
+
+
+def test_a_diagnosed_bias_is_said_in_the_joints_unit():
+    """ũ̂ of a diagnosed bias: N on the prismatic lift, N·m on a revolute joint (metrics.json's units)."""
+    from ftc_pin.experiments.arm_runs import diagnosis_lines
+    from ftc_pin.model.units import PRISMATIC, REVOLUTE
+
+    def event(joint):
+        return {"t": 1.0, "joint": joint, "kind": "bias", "bias": 2.5, "cleared": None}
+
+    summary = {"joint_names": ["lift", "shoulder"],
+               "joint_units": [PRISMATIC.as_dict(), REVOLUTE.as_dict()],
+               "controllers": {"ftbceso": {"diagnosis": [event("lift"), event("shoulder")]}}}
+    lift, shoulder = diagnosis_lines(summary)
+    assert lift.endswith("on lift: bias, ũ̂ = 2.5 N")
+    assert shoulder.endswith("on shoulder: bias, ũ̂ = 2.5 N·m")

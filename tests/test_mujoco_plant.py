@@ -339,3 +339,32 @@ def test_a_plant_pickles(robots, plants):
     copy = pickle.loads(pickle.dumps(plant))
     for q, v, tau in _states(robots["kinova"], count=3, seed=6):
         np.testing.assert_array_equal(copy.forward_dynamics(q, v, tau), plant.forward_dynamics(q, v, tau))
+
+
+def test_every_one_dof_joint_kind_is_imported():
+    """Prismatic PX/PY/PZ and unaligned, revolute RX/RY/RZ and unaligned, continuous RUBX/RUBY/RUBZ
+    and unaligned, in one chain: MuJoCo makes slides and hinges of them, and its plant is
+    Pinocchio's arm (the import check once looked for "Prismatic" in the name and refused PZ)."""
+    from pathlib import Path
+
+    path = Path(__file__).parent / "fixtures" / "urdf" / "every_joint_kind.urdf"
+    robot = ftc_pin.RobotModel.from_urdf(path, load_visuals=False)
+    axes = ("X", "Y", "Z")
+    assert [j.shortname() for j in robot.model.joints[1:]] == [
+        *(f"JointModelP{a}" for a in axes), "JointModelPrismaticUnaligned",
+        *(f"JointModelR{a}" for a in axes), "JointModelRevoluteUnaligned",
+        *(f"JointModelRUB{a}" for a in axes), "JointModelRevoluteUnboundedUnaligned"]
+    plant = MujocoPlant.from_robot(robot)
+    import mujoco
+
+    slide, hinge = mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE
+    kinds = [plant.imported.model.jnt_type[mujoco.mj_name2id(plant.imported.model,
+                                                             mujoco.mjtObj.mjOBJ_JOINT, name)]
+             for name in robot.joint_names]
+    assert kinds == [slide] * 4 + [hinge] * 8
+    for q, v, tau in _states(robot, count=10, seed=9):
+        np.testing.assert_allclose(plant.mass_matrix(q), robot.mass_matrix(q), atol=1e-9)
+        np.testing.assert_allclose(plant.bias(q, v), robot.nonlinear_effects(q, v), atol=1e-9)
+        a = robot.forward_dynamics(q, v, tau)
+        np.testing.assert_allclose(plant.forward_dynamics(q, v, tau), a, rtol=1e-8,
+                                   atol=1e-8 * (1 + np.abs(a).max()))
