@@ -298,3 +298,187 @@ def test_a_limit_of_zeros_is_an_exporters_placeholder_not_a_fixed_joint(tmp_path
     robot = load_arm(path, effort_limit=20.0)
     assert robot.joint_names == ["joint1", "joint2"]
     assert any("joint2" in w and "not set" in w for w in robot.intake.warnings)
+
+
+# ------------------------------------------------ issue 37: XML the strict parse refused or misnamed
+
+def test_undeclared_namespace_prefixes_are_ignored_with_one_line():
+    """drake:/gz: attributes and elements never declared: the arm of the declared file, one line said.
+
+    The reference is the same file with xmlns:drake and xmlns:gz declared (what Pinocchio and
+    yourdfpy read as it is): the same joints, masses, limits and dynamics.
+    """
+    robot = load_arm(fixture("foreign_namespace.urdf"))
+    declared = load_arm(fixture("foreign_namespace_declared.urdf"))
+    assert (robot.model.nq, robot.model.nv) == (declared.model.nq, declared.model.nv) == (2, 2)
+    assert robot.joint_names == declared.joint_names == ["shoulder", "elbow"]
+    masses = [inertia.mass for inertia in robot.model.inertias]
+    assert masses == [inertia.mass for inertia in declared.model.inertias]
+    assert masses[1:] == [2.0, 1.25]          # the fixture's <mass> values, base fixed
+    assert robot.effort_limit == pytest.approx([60.0, 30.0])
+    assert robot.end_effector == declared.end_effector == "tool0"
+    q = np.array([0.3, -0.7])
+    np.testing.assert_array_equal(robot.mass_matrix(q), declared.mass_matrix(q))
+    said = [line for line in robot.intake.lines() if "never declared" in line]
+    assert len(said) == 1, robot.intake.lines()
+    assert "drake, gz" in said[0] and "2 elements, 3 attributes" in said[0]   # counted by hand
+    assert not [line for line in declared.intake.lines() if "declared" in line]
+
+
+def test_the_text_handed_on_for_undeclared_prefixes_loads_in_every_reader(tmp_path):
+    """The declared text goes to Pinocchio, yourdfpy reads it, and MuJoCo's plant is Pinocchio's arm."""
+    from ftc_pin.model.urdf_checks import FOREIGN_NAMESPACE, read_urdf
+    from ftc_pin.plant.mujoco_plant import MujocoPlant
+
+    text = read_urdf(fixture("foreign_namespace.urdf")).text
+    assert f'xmlns:drake="{FOREIGN_NAMESPACE}1"' in text and f'xmlns:gz="{FOREIGN_NAMESPACE}2"' in text
+    assert pin.buildModelFromXML(text).nq == 2
+    yourdfpy = pytest.importorskip("yourdfpy")
+    copy = tmp_path / "declared.urdf"
+    copy.write_text(text)
+    assert sorted(yourdfpy.URDF.load(str(copy), load_meshes=False).actuated_joint_names) == [
+        "elbow", "shoulder"]
+    robot = load_arm(fixture("foreign_namespace.urdf"))
+    plant = MujocoPlant.from_robot(robot)
+    for q in (np.array([0.3, -0.7]), np.array([-1.2, 2.0])):
+        np.testing.assert_allclose(plant.mass_matrix(q), robot.mass_matrix(q), atol=1e-12)
+
+
+def test_the_arm_with_undeclared_prefixes_runs(tmp_path, capsys):
+    """`simulate --urdf` of it: exit 0, the prefixes said once on stdout, nothing on stderr."""
+    code = main(["simulate", "--urdf", fixture("foreign_namespace.urdf"), "--duration", "0.05",
+                 "--controller", "bc", "--out", str(tmp_path / "run")])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    assert sum("never declared" in line for line in out.splitlines()) == 1
+    assert "never declared" not in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("name", ["malformed_xacro_comment.urdf", "arm_xacro_export.urdf"])
+def test_a_broken_file_that_mentions_xacro_is_not_called_xacro(name, tmp_path, capsys):
+    """Broken XML from xacro's output (its comment, its xmlns:xacro, a file name with 'xacro'):
+    the message names the XML error, not "an unexpanded xacro file"."""
+    path = tmp_path / name
+    path.write_text((FIXTURES / "malformed_xacro_comment.urdf").read_text())
+    code, err = _one_line(["dynamics", "--urdf", path], capsys)
+    assert code == 2 and len(err) == 1, err
+    assert "not well-formed XML (mismatched tag: line 19" in err[0]
+    assert "unexpanded xacro" not in err[0] and "Expand it" not in err[0]
+
+
+def test_a_real_unexpanded_xacro_file_is_called_so(tmp_path, capsys):
+    """Macros and ${} without xmlns:xacro (an unbound prefix), and with it: "an unexpanded xacro file"."""
+    plain = fixture("unexpanded.urdf.xacro")
+    code, err = _one_line(["dynamics", "--urdf", plain], capsys)
+    assert code == 2 and len(err) == 1, err
+    assert "it is an unexpanded xacro file (element <xacro:property>" in err[0]
+    assert "`xacro robot.urdf.xacro > robot.urdf`" in err[0]
+    declared = tmp_path / "declared.urdf.xacro"
+    declared.write_text(Path(plain).read_text().replace(
+        '<robot name="arm">', '<robot name="arm" xmlns:xacro="http://www.ros.org/wiki/xacro">'))
+    code, err = _one_line(["dynamics", "--urdf", declared], capsys)
+    assert code == 2 and len(err) == 1, err
+    assert "it is an unexpanded xacro file (element <xacro:property>)" in err[0]
+
+
+def test_a_generic_file_name_shows_the_robot_name(tmp_path, capsys):
+    """model.urdf is the arm "pick_arm" (its <robot name>); a telling file name keeps its stem."""
+    import ftc_pin
+    from ftc_pin.experiments.survey import parse_entries
+
+    path = fixture("model.urdf")
+    assert load_arm(path).name == "pick_arm"
+    assert load_arm(path).intake.robot_name == "pick_arm"
+    assert ftc_pin.RobotModel.from_urdf(path, load_visuals=False).name == "pick_arm"
+    assert ftc_pin.RobotModel.from_urdf(path, name="mine", load_visuals=False).name == "mine"
+    assert [e.label for e in parse_entries([path])] == ["pick_arm"]
+    assert main(["dynamics", "--urdf", path]) == 0
+    assert capsys.readouterr().out.startswith("robot: pick_arm ")
+    text = Path(path).read_text()
+    for stem, robot_name, shown in (("left_picker", "pick_arm", "left_picker"),
+                                    ("robot", "robot", "robot"),       # both generic: the stem
+                                    ("urdf", "", "urdf")):             # no <robot name>
+        copy = tmp_path / f"{stem}.urdf"
+        copy.write_text(text.replace('<robot name="pick_arm">', f'<robot name="{robot_name}">'))
+        assert load_arm(copy).name == shown
+        assert [e.label for e in parse_entries([str(copy)])] == [shown]
+
+
+def test_a_prismatic_joint_is_in_m_and_n_in_every_label(tmp_path, monkeypatch, capsys):
+    """The lift (prismatic, a JointModelPZ) is in m and N: figures, metrics.json, the table's
+    error columns and the intake's effort line; the revolute joints stay in rad and N·m."""
+    import json
+
+    import ftc_pin.sim.plots as plots
+
+    robot = load_arm(fixture("prismatic_lift.urdf"))
+    assert [j.shortname() for j in robot.model.joints[1:]] == ["JointModelPZ", "JointModelRY",
+                                                               "JointModelRY"]
+    assert [(u.position, u.effort) for u in robot.joint_units] == [("m", "N"), ("rad", "N·m"),
+                                                                   ("rad", "N·m")]
+    (estimated,) = [line for line in robot.intake.notices if "estimated for" in line]
+    assert "lift 370 N, shoulder 47 N·m:" in estimated and "50 (m/s² or rad/s²)" in estimated
+    labels = {}
+    save = plots.save_figure
+
+    def keep_labels(fig, path, **kw):
+        labels[Path(path).name] = [ax.get_ylabel() for ax in fig.axes if ax.get_ylabel()]
+        return save(fig, path, **kw)
+
+    monkeypatch.setattr(plots, "save_figure", keep_labels)
+    out = tmp_path / "run"
+    code = main(["simulate", "--urdf", fixture("prismatic_lift.urdf"), "--duration", "0.05",
+                 "--controller", "bc", "--out", str(out)])
+    stdout, err = capsys.readouterr()
+    assert code == 0, err
+    expected = {"fig4.png": ["lift\n[m]", "shoulder\n[rad]", "elbow\n[rad]"],
+                "fig5.png": ["$e_{1}$ lift\n[m]", "$e_{1}$ shoulder\n[rad]", "$e_{1}$ elbow\n[rad]"],
+                "fig6.png": ["$u$ lift\n[N]", "$u$ shoulder\n[N·m]", "$u$ elbow\n[N·m]"],
+                "fig7.png": ["lift\n[m]", "shoulder\n[rad]", "elbow\n[rad]"],
+                "fig8.png": ["$\\Delta d$ lift\n[N]", "$\\Delta d$ shoulder\n[N·m]",
+                             "$\\Delta d$ elbow\n[N·m]"]}
+    assert labels == expected
+    summary = json.loads((out / "metrics.json").read_text())
+    assert summary["joint_units"] == [
+        {"kind": "prismatic", "position": "m", "velocity": "m/s", "effort": "N"},
+        {"kind": "revolute", "position": "rad", "velocity": "rad/s", "effort": "N·m"},
+        {"kind": "revolute", "position": "rad", "velocity": "rad/s", "effort": "N·m"}]
+    assert "ISE [m², rad²]" in stdout and "IAE [m, rad]" in stdout and "[rad²]" not in stdout
+    assert main(["dynamics", "--urdf", fixture("prismatic_lift.urdf")]) == 0
+    assert "prismatic joints (q in m, v in m/s, G in N; " in capsys.readouterr().out
+
+
+def test_a_revolute_arm_keeps_its_labels():
+    """The paper's arm (revolute): rad and N·m everywhere, the table's header as it always was."""
+    import ftc_pin
+    from ftc_pin.experiments.arm_runs import summary_table
+    from ftc_pin.model.units import REVOLUTE
+
+    robot = ftc_pin.RobotModel.from_urdf(ftc_pin.two_link_urdf(), load_visuals=False)
+    assert robot.joint_units == (REVOLUTE, REVOLUTE)
+    entry = {"status": "ok", "ise": 1.0, "iae": 2.0, "max_abs_error": 3.0, "funnel_violations": 0,
+             "funnel_resets": 0, "saturation_time": 0.0}
+    for units in (None, [REVOLUTE.as_dict()] * 2):
+        table = summary_table({"robot": "paper", "joint_names": ["joint1", "joint2"],
+                               "joint_units": units, "end_effector": "ee", "window": [2.0, 30.0],
+                               "controllers": {"bc": entry}}).splitlines()
+        assert table[1] == ("controller   ISE [rad²]  IAE [rad]  max|e| [rad]  funnel exits  resets"
+                            "  sat. time [s]  status")
+        assert table[2] == ("bc              1.00000      2.000      3.00e+00             0       0"
+                            "          0.000  ok")
+
+
+def test_a_diagnosed_bias_is_said_in_the_joints_unit():
+    """ũ̂ of a diagnosed bias: N on the prismatic lift, N·m on a revolute joint (metrics.json's units)."""
+    from ftc_pin.experiments.arm_runs import diagnosis_lines
+    from ftc_pin.model.units import PRISMATIC, REVOLUTE
+
+    def event(joint):
+        return {"t": 1.0, "joint": joint, "kind": "bias", "bias": 2.5, "cleared": None}
+
+    summary = {"joint_names": ["lift", "shoulder"],
+               "joint_units": [PRISMATIC.as_dict(), REVOLUTE.as_dict()],
+               "controllers": {"ftbceso": {"diagnosis": [event("lift"), event("shoulder")]}}}
+    lift, shoulder = diagnosis_lines(summary)
+    assert lift.endswith("on lift: bias, ũ̂ = 2.5 N")
+    assert shoulder.endswith("on shoulder: bias, ũ̂ = 2.5 N·m")

@@ -91,7 +91,7 @@ from ftc_pin.model.robot_model import (
     lock_joints,
     urdf_package_dirs,
 )
-from ftc_pin.model.urdf_checks import NoInertia, NotSerialArm, read_urdf
+from ftc_pin.model.urdf_checks import NoInertia, NotSerialArm, arm_label, read_urdf
 
 logger = logging.getLogger(__name__)
 
@@ -364,9 +364,15 @@ def _decide_effort_limits(probe: RobotModel, home: np.ndarray, effort_limit: flo
         return limits, "urdf", (), notices
     guess = estimate_effort_limits(probe, home=home)
     limits[missing] = guess[missing]
-    notices.append("effort limits estimated for "
-                   + ", ".join(f"{names[i]} {limits[i]:g}" for i in missing)
-                   + " N·m: 2·max|G| + 50 rad/s²·max M_ii over sampled configurations")
+    effort = [probe.joint_units[i].effort for i in missing]
+    if len(set(effort)) == 1:   # one unit: said once, after the list
+        listed = ", ".join(f"{names[i]} {limits[i]:g}" for i in missing) + f" {effort[0]}"
+    else:                       # revolute and prismatic joints: N·m and N, per joint
+        listed = ", ".join(f"{names[i]} {limits[i]:g} {u}" for i, u in zip(missing, effort))
+    accels = list(dict.fromkeys(probe.joint_units[i].position + "/s²" for i in missing))
+    accel = accels[0] if len(accels) == 1 else f"({' or '.join(accels)})"
+    notices.append(f"effort limits estimated for {listed}: 2·max|G| + 50 {accel}·max M_ii over "
+                   "sampled configurations")
     source = "estimated" if len(missing) == probe.nv else "urdf+estimated"
     return limits, source, tuple(names[i] for i in missing), notices
 
@@ -432,7 +438,7 @@ def load_arm(urdf=None, robot: str | None = None, *, lock=None, ee: str | None =
     else:
         text = read_urdf(urdf)
         path, srdf_home = text.path, None
-        label, source = path.stem, "urdf"
+        label, source = arm_label(path, text.robot_name), "urdf"
         package_dirs = urdf_package_dirs(path)
         full, visual = build_from_text(text, label, package_dirs, load_visuals)
     notices.extend(text.warnings)

@@ -23,6 +23,7 @@ carry and Pinocchio runs with: negligible negative eigenvalues (above
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree
@@ -79,13 +80,7 @@ def read_urdf(path) -> UrdfText:
     if not path.is_file():
         raise UrdfNotFound(shown)
     text = path.read_text(encoding="utf-8", errors="replace")
-    try:
-        root = ElementTree.fromstring(text)
-    except ElementTree.ParseError as exc:
-        if "xacro" in text:
-            raise MalformedUrdf(str(path), f"it is an unexpanded xacro file ({exc})",
-                                _XACRO_FIX) from exc
-        raise MalformedUrdf(str(path), f"not well-formed XML ({exc})") from exc
+    root, text, foreign = parse_urdf_xml(text, path)
     if root.tag != "robot":
         raise MalformedUrdf(str(path), f"root element is <{root.tag}>, expected <robot>")
     xacro = _xacro_marks(root)
@@ -98,7 +93,7 @@ def read_urdf(path) -> UrdfText:
             raise MalformedUrdf(str(path), f"joint '{joint.get('name', '?')}' is "
                                 f"{joint.get('type')} but has no <limit>",
                                 _limit_fix(joint.get("name", "?"), joint.get("type")))
-    warnings: list[str] = []
+    warnings: list[str] = [foreign] if foreign else []
     link_mass = check_physical(root, path.stem, warnings)
     problems = urdf_value_problems(root)   # limits, words: what urdfdom would read as 0 or accept
     if problems:
@@ -116,6 +111,38 @@ def read_urdf(path) -> UrdfText:
                     warnings=tuple(warnings))
 
 
+#: File stems that say nothing about the arm (``model.urdf``): it is shown by its <robot name>.
+GENERIC_STEMS = frozenset({"model", "robot", "urdf", "description", "robot_description",
+                           "urdf_model", "robot_model", "default", "main", "output", "out",
+                           "untitled", "generated", "export", "exported"})
+
+
+def arm_label(path, robot_name: str | None = None) -> str:
+    """The name an arm read from ``path`` is shown and recorded by.
+
+    The file's stem, unless it is generic (:data:`GENERIC_STEMS`: ``model.urdf``,
+    ``robot.urdf``): then the ``<robot name>`` (``robot_name``, or read from the file when
+    None), when it has one that is not generic too.
+    """
+    stem = Path(path).stem
+    if stem.lower() not in GENERIC_STEMS:
+        return stem
+    if robot_name is None:
+        robot_name = _robot_name_in(Path(path))
+    name = " ".join(robot_name.split())
+    return name if name and name.lower() not in GENERIC_STEMS else stem
+
+
+def _robot_name_in(path: Path) -> str:
+    """The ``<robot name>`` of a file, read without parsing it ("" when there is none)."""
+    try:
+        head = path.read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return ""
+    match = re.search(r"<robot\b[^>]*?\sname\s*=\s*[\"']([^\"']*)[\"']", _COMMENT.sub("", head))
+    return match.group(1) if match else ""
+
+
 def _limit_fix(name: str, kind: str | None) -> str:
     """How to give joint ``name`` (revolute or prismatic) the <limit> urdfdom requires."""
     if kind == "prismatic":
@@ -130,14 +157,134 @@ _XACRO_FIX = ("Expand it to a URDF first (`xacro robot.urdf.xacro > robot.urdf`,
 
 
 def _xacro_marks(root) -> str:
-    """What in ``root`` shows an unexpanded xacro file ("" when nothing): xacro elements or ${...}."""
+    """What in ``root`` shows an unexpanded xacro file ("" when nothing).
+
+    An element or attribute in the xacro namespace, or a ``${…}`` / ``$(…)`` substitution in
+    an attribute value: the document, not the word "xacro" in a comment or an error.
+    """
     for element in root.iter():
-        if isinstance(element.tag, str) and "xacro" in element.tag:
-            return f"element <{element.tag.split('}')[-1]}> of the xacro namespace"
+        if not isinstance(element.tag, str):
+            continue
+        if _in_xacro_namespace(element.tag):
+            return f"element <xacro:{element.tag.split('}')[-1]}>"
         for key, value in element.attrib.items():
+            if _in_xacro_namespace(key):
+                return f"attribute xacro:{key.split('}')[-1]} on <{element.tag}>"
             if "${" in value or "$(" in value:
                 return f"{key}=\"{value}\" on <{element.tag}>"
     return ""
+
+
+def _in_xacro_namespace(name: str) -> bool:
+    """True for an ElementTree name ``{uri}local`` whose namespace is xacro's (…/wiki/xacro)."""
+    return name.startswith("{") and "xacro" in name[1:name.find("}")].lower()
+
+
+#: Namespace URIs ftc_pin gives prefixes a file uses without declaring (a number each).
+FOREIGN_NAMESPACE = "urn:ftc-pin:undeclared-prefix:"
+
+_COMMENT = re.compile(r"<!--.*?-->|<!\[CDATA\[.*?\]\]>", re.S)
+_XACRO_TEXT = (
+    (re.compile(r"<\s*xacro:([A-Za-z_][\w.-]*)"), "element <xacro:{}>"),
+    (re.compile(r"\sxacro:([A-Za-z_][\w.-]*)\s*="), "attribute xacro:{}"),
+    (re.compile(r"=\s*[\"']([^\"']*\$[({][^\"']*)[\"']"), "the substitution \"{}\""),
+)
+
+
+def _xacro_in_text(text: str) -> str:
+    """What in the text of a file XML cannot parse shows an unexpanded xacro file ("" if nothing).
+
+    xacro elements, attributes or substitutions; comments and CDATA left out, and the
+    ``xmlns:xacro`` declaration xacro's own output keeps: a file "autogenerated by xacro"
+    (its comment says so) that is broken otherwise is not called a xacro file.
+    """
+    body = _COMMENT.sub("", text)
+    for pattern, what in _XACRO_TEXT:
+        match = pattern.search(body)
+        if match:
+            return what.format(match.group(1)[:60])
+    return ""
+
+
+@dataclass
+class _Prefixes:
+    """What a namespace-blind pass over a file found: prefixes used and declared, where the root is."""
+
+    used: dict          # {prefix: [elements, attributes]}
+    declared: set       # prefixes declared by some xmlns:prefix
+    root_end: int = -1  # byte offset just after the root element's name
+
+
+def _scan_prefixes(data: bytes) -> _Prefixes:
+    """The prefixes ``data`` uses on elements and attributes (expat without namespaces).
+
+    Stops quietly at the first error of another kind: what was seen before it is returned.
+    """
+    from xml.parsers import expat
+
+    found = _Prefixes({}, set())
+    parser = expat.ParserCreate()   # no namespace_separator: an unbound prefix is no error
+
+    def start(name, attrs):
+        if found.root_end < 0:
+            found.root_end = parser.CurrentByteIndex + 1 + len(name.encode("utf-8"))
+        if ":" in name:
+            found.used.setdefault(name.split(":", 1)[0], [0, 0])[0] += 1
+        for key in attrs:
+            if key.startswith("xmlns:"):
+                found.declared.add(key[len("xmlns:"):])
+            elif ":" in key:
+                found.used.setdefault(key.split(":", 1)[0], [0, 0])[1] += 1
+
+    parser.StartElementHandler = start
+    try:
+        parser.Parse(data, True)
+    except expat.ExpatError:
+        pass
+    return found
+
+
+def parse_urdf_xml(text: str, path) -> tuple:
+    """(root element, the text to hand on, a warning or "") of a URDF's ``text``.
+
+    Prefixes the file uses and never declares (``drake:acceleration="…"``, ``<gz:plugin>``:
+    extensions of other tools) are declared on the root element with a namespace of their
+    own (:data:`FOREIGN_NAMESPACE`), so the file parses, the text handed on (Pinocchio,
+    MuJoCo) is that declared text, and ROS tools' practice holds: foreign extensions are
+    ignored, said in one warning. A file that is not well-formed otherwise, or that is an
+    unexpanded xacro file (its markup says so), is refused.
+
+    Raises:
+        MalformedUrdf: naming the XML error, or saying the file is xacro.
+    """
+    try:
+        return ElementTree.fromstring(text), text, ""
+    except ElementTree.ParseError as exc:
+        error = exc
+    xacro = _xacro_in_text(text)
+    if xacro:
+        raise MalformedUrdf(str(path), f"it is an unexpanded xacro file ({xacro}; {error})",
+                            _XACRO_FIX) from error
+    data = text.encode("utf-8", errors="replace")
+    found = _scan_prefixes(data)
+    missing = sorted(set(found.used) - found.declared - {"xml", "xmlns"})
+    if "unbound prefix" not in str(error) or not missing or found.root_end < 0:
+        raise MalformedUrdf(str(path), f"not well-formed XML ({error})") from error
+    declare = "".join(f' xmlns:{p}="{FOREIGN_NAMESPACE}{i}"' for i, p in enumerate(missing, 1))
+    declared = (data[:found.root_end] + declare.encode("utf-8")
+                + data[found.root_end:]).decode("utf-8")
+    try:
+        root = ElementTree.fromstring(declared)
+    except ElementTree.ParseError as exc:    # the same line numbers: only the root tag grew
+        raise MalformedUrdf(str(path), f"not well-formed XML ({exc})") from exc
+    elements = sum(found.used[p][0] for p in missing)
+    attributes = sum(found.used[p][1] for p in missing)
+    counts = ", ".join(f"{n} {word}{'s' if n != 1 else ''}" for n, word in
+                       ((elements, "element"), (attributes, "attribute")) if n)
+    return root, declared, (
+        f"XML namespace prefix{'es' if len(missing) > 1 else ''} {', '.join(missing)} used but "
+        f"never declared ({counts}): another tool's extensions, ignored (declare "
+        f"xmlns:{missing[0]}=\"…\" in <robot> to silence this)")
 
 
 def _fill_limits(root, warnings: list) -> bool:
@@ -235,5 +382,5 @@ def check_physical(root, source: str, warnings: list | None = None) -> dict:
     return masses
 
 
-__all__ = ["NoInertia", "NotSerialArm", "PhysicallyInvalid", "UrdfText", "check_physical",
-           "read_urdf"]
+__all__ = ["FOREIGN_NAMESPACE", "GENERIC_STEMS", "NoInertia", "NotSerialArm", "PhysicallyInvalid", "UrdfText",
+           "arm_label", "check_physical", "parse_urdf_xml", "read_urdf"]
