@@ -243,6 +243,31 @@ class ScenarioError(InvalidParameter):
     """A scenario file or mapping has an unknown or ill-typed key."""
 
 
+class InvalidReference(InvalidParameter):
+    """A reference trajectory is ill-formed: NaN, times not increasing, wrong shape, unknown profile."""
+
+
+class ReferenceBeyondLimits(InvalidReference):
+    """A reference leaves the arm's position or velocity limits, or is not finite, at some sample.
+
+    Attributes:
+        joint: the joint's name; sample: where (a time, a waypoint); quantity: "position",
+        "velocity" or "value"; value, limit: the reference's value and the limit it breaks.
+    """
+
+    def __init__(self, joint: str, sample: str, quantity: str, value: float, limit: float,
+                 fix: str):
+        self.joint, self.sample, self.quantity = joint, sample, quantity
+        self.value, self.limit = value, limit
+        if quantity == "value":
+            what = f"is {value!r} (not finite)"
+        else:
+            side = "upper" if value > limit else "lower"
+            side = "" if quantity == "velocity" else side + " "
+            what = (f"{quantity} {value:.6g} is beyond its {side}{quantity} limit {limit:.6g}")
+        super().__init__(f"reference of joint '{joint}' at {sample}: {what}. {fix}")
+
+
 # --- running ------------------------------------------------------------------
 
 

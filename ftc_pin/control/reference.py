@@ -7,19 +7,23 @@ sinusoids around a home pose that stay inside the position limits.
 
 References are expressed as a tangent offset δ(t) from a centre
 configuration: q_d(t) = centre ⊕ δ(t), so continuous joints (nq ≠ nv) work.
+Every kind (this module's sinusoid; the set-point and the waypoints of
+:mod:`ftc_pin.control.waypoints`) satisfies the :class:`Reference` protocol, and
+:func:`check_samples` is the one check of a reference's samples against an arm's
+limits (docs/design.md §3.6).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Callable, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
 from ftc_pin._numba import njit
 from ftc_pin._validation import broadcast, numeric_array, per_joint
-from ftc_pin.exceptions import InvalidParameter
+from ftc_pin.exceptions import InvalidParameter, ReferenceBeyondLimits
 
 
 class ReferenceSample(NamedTuple):
@@ -34,6 +38,105 @@ class ReferenceSample(NamedTuple):
     offset: np.ndarray
     velocity: np.ndarray
     acceleration: np.ndarray
+
+
+@runtime_checkable
+class Reference(Protocol):
+    """What every reference kind offers the scenario, the simulator and the step API.
+
+    q_d(t) = centre ⊕ δ(t); the simulator tabulates δ, ẋd, ẍd once on its time grid with
+    :meth:`sample_many`, so a kind needs nothing else to run in either engine.
+    """
+
+    def centre_for(self, model) -> np.ndarray:
+        """The centre configuration for ``model``, shape (nq,)."""
+
+    def sample(self, t: float, nv: int) -> ReferenceSample:
+        """δ, ẋd, ẍd at time t [s], each shape (nv,)."""
+
+    def sample_many(self, t: np.ndarray, nv: int) -> ReferenceSample:
+        """δ, ẋd, ẍd at the times t, shape (len(t),) [s]: arrays of shape (len(t), nv)."""
+
+    def check(self, model) -> None:
+        """Refuse a reference that is not finite or leaves the arm's limits.
+
+        Position limits, and velocity limits where known; the error is a
+        :class:`~ftc_pin.exceptions.ReferenceBeyondLimits` naming the joint and the sample.
+        """
+
+
+def _position_limits(model) -> list[tuple[int, int, str, float, float]]:
+    """(v index, q index, joint name, lower, upper) of each one-coordinate joint with a range."""
+    lower = getattr(model, "lower_position_limit", None)
+    upper = getattr(model, "upper_position_limit", None)
+    if lower is None or upper is None:
+        return []
+    names = model.joint_names
+    if model.is_euclidean:
+        index = [(i, i) for i in range(model.nv)]
+    else:   # Pinocchio: only joints with one q and one v (continuous joints have no range)
+        index = [(j.idx_v, j.idx_q) for j in model.model.joints[1:] if j.nq == 1 and j.nv == 1]
+    out = []
+    for iv, iq in index:
+        lo, hi = float(lower[iq]), float(upper[iq])
+        if np.isfinite(lo) and np.isfinite(hi) and hi > lo:
+            out.append((iv, iq, names[iv], lo, hi))
+    return out
+
+
+def check_samples(model, centre: np.ndarray, sample: ReferenceSample,
+                  where: Callable[[int], str]) -> None:
+    """Refuse reference samples that are not finite or leave the arm's limits.
+
+    Args:
+        model: the arm (``joint_names``, ``is_euclidean``, ``integrate``; position and
+            velocity limits where it has them: ``lower_position_limit`` /
+            ``upper_position_limit`` (nq,), ``velocity_limit`` (nv,), 0 or inf = unknown).
+        centre: the reference's centre configuration, shape (nq,).
+        sample: δ, ẋd, ẍd of shape (m, nv).
+        where: sample index → what the message calls it ("t = 2.5 s (sample 2500)").
+
+    A joint whose centre is itself outside its limits is left to the intake's warning
+    (:func:`~ftc_pin.model.intake.limit_warnings`: "the run starts and swings where the arm
+    cannot be"), as before this check.
+
+    Raises:
+        ReferenceBeyondLimits: the first offending sample, naming the joint and the fix.
+    """
+    names = model.joint_names
+    for arr in sample:
+        bad = ~np.isfinite(arr)
+        if bad.any():
+            k, j = np.argwhere(bad)[0]
+            raise ReferenceBeyondLimits(names[j], where(int(k)), "value", float(arr[k, j]),
+                                        math.nan, "Give finite numbers (no NaN or inf).")
+    offset = sample.offset
+    for iv, iq, name, lo, hi in _position_limits(model):
+        c = float(centre[iq])
+        if not lo - 1e-9 <= c <= hi + 1e-9:
+            continue
+        q = c + offset[:, iv]
+        tol = 1e-9 * max(1.0, abs(lo), abs(hi))
+        out = (q > hi + tol) | (q < lo - tol)
+        if out.any():
+            k = int(np.argmax(out))
+            raise ReferenceBeyondLimits(
+                name, where(k), "position", float(q[k]), hi if q[k] > hi else lo,
+                f"Keep q_d of '{name}' inside [{lo:.6g}, {hi:.6g}]: move the waypoint or the "
+                "centre, or shrink the amplitude.")
+    vmax = getattr(model, "velocity_limit", None)
+    if vmax is None:
+        return
+    vmax = np.asarray(vmax, dtype=float)
+    for j in np.flatnonzero(np.isfinite(vmax) & (vmax > 0)):
+        speed = np.abs(sample.velocity[:, j])
+        over = speed > vmax[j] * (1 + 1e-9)
+        if over.any():
+            k = int(np.argmax(over))
+            raise ReferenceBeyondLimits(
+                names[j], where(k), "velocity", float(speed[k]), float(vmax[j]),
+                f"Slow the reference of '{names[j]}' below {vmax[j]:.6g} rad/s: longer "
+                "segment times, a lower frequency or amplitude.")
 
 
 @dataclass(frozen=True)
@@ -125,6 +228,28 @@ class SinusoidReference:
         A, w, phi, b = self.arrays(nv)
         s, c = libm_sin_cos(np.asarray(t, dtype=float)[:, None] * w + phi)
         return ReferenceSample(A * s + b, A * w * c, -A * w * w * s)
+
+
+    def check(self, model) -> None:
+        """Refuse a sinusoid beyond the arm's limits (:func:`check_samples`), at its extremes.
+
+        Over all time joint i reaches b_i ± A_i (b_i + A_i sin φ_i when f_i = 0) and the
+        speed A_i ω_i; the check tests those values, not a time grid.
+
+        Raises:
+            ReferenceBeyondLimits: the joint and the extreme (maximum or minimum) named.
+        """
+        nv = model.nv
+        A, w, phi, b = self.arrays(nv)
+        still = A * np.sin(phi) + b
+        top = np.where(w > 0, b + A, still)
+        bottom = np.where(w > 0, b - A, still)
+        speed = A * w
+        extremes = ReferenceSample(np.stack([top, bottom]), np.stack([speed, -speed]),
+                                   np.stack([speed * w, -speed * w]))
+        check_samples(model, self.centre_for(model), extremes,
+                      lambda k: ("its maximum b + A (peak speed A·2πf)" if k == 0
+                                 else "its minimum b - A"))
 
 
 @njit(cache=True)

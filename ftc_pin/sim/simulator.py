@@ -44,6 +44,7 @@ import numpy as np
 from ftc_pin.control.funnel import FUNNEL_EXIT, FUNNEL_RESTORED
 from ftc_pin.control.port import Controller
 from ftc_pin.control.recovery import check_accommodation
+from ftc_pin.control.reference import check_samples
 from ftc_pin.exceptions import (
     InvalidParameter,
     InvalidType,
@@ -382,10 +383,17 @@ def tabulate_reference(scenario: Scenario, model, times: np.ndarray) -> Referenc
     """The reference q_d, ẋd, ẍd on a time grid, sampled once, vectorised (:class:`ReferencePack`).
 
     One definition for the simulator and the step API, so that both see the same numbers.
+    The reference is checked first (its own ``check``: the arm's limits) and its samples after
+    (finite, within the limits on this grid: :func:`~ftc_pin.control.reference.check_samples`).
+
+    Raises:
+        ReferenceBeyondLimits: the reference is not finite or leaves the arm's limits.
     """
     reference = scenario.reference
     centre = reference.centre_for(model)
+    reference.check(model)
     ref_all = reference.sample_many(times, model.nv)
+    check_samples(model, centre, ref_all, lambda k: f"t = {float(times[k]):.6g} s (step {k})")
     if model.is_euclidean:
         q_ref = centre + ref_all.offset
     else:
