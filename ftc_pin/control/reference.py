@@ -10,7 +10,7 @@ configuration: q_d(t) = centre ⊕ δ(t), so continuous joints (nq ≠ nv) work.
 Every kind (this module's sinusoid; the set-point and the waypoints of
 :mod:`ftc_pin.control.waypoints`) satisfies the :class:`Reference` protocol, and
 :func:`check_samples` is the one check of a reference's samples against an arm's
-limits (docs/design.md §3.6).
+limits (docs/design.md §9).
 """
 
 from __future__ import annotations

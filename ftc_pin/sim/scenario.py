@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from ftc_pin._validation import check_memory, given, number, numeric_array, text, vector
-from ftc_pin.control.reference import SinusoidReference
+from ftc_pin.control.reference import Reference, SinusoidReference
 from ftc_pin.exceptions import InvalidParameter, InvalidType, ResourceLimit, UnknownJoint
 from ftc_pin.plant.actuators import FAULT_KINDS, Fault, Saturation, paper_faults
 from ftc_pin.plant.disturbances import ExternalForce, Friction
@@ -59,7 +59,8 @@ class Scenario:
         duration: simulated time [s].
         dt: fixed step [s]; the controller is evaluated once per step and held.
         integrator: "euler", "ode3" (Simulink's ode3, the paper's) or "rk4".
-        reference: the reference trajectory.
+        reference: the reference trajectory: any :class:`~ftc_pin.control.reference.Reference`
+            (a sinusoid, a set-point, waypoints: :mod:`ftc_pin.control.waypoints`).
         initial_offset: x1(0) as a tangent offset from the reference centre,
             shape (nv,) [rad]; None starts on the reference (q0 = q_d(0)).
         initial_velocity: x2(0), shape (nv,) [rad/s]; None means zero.
@@ -75,7 +76,7 @@ class Scenario:
     duration: float = 30.0
     dt: float = 1e-3
     integrator: str = "ode3"
-    reference: SinusoidReference = field(default_factory=SinusoidReference.paper)
+    reference: Reference = field(default_factory=SinusoidReference.paper)
     initial_offset: np.ndarray | None = None
     initial_velocity: np.ndarray | None = None
     faults: tuple[Fault, ...] = ()
@@ -104,6 +105,9 @@ class Scenario:
         # Even a 1-joint arm's result must fit in memory (the command line checks with its nv).
         check_memory(f"{round(n):.3g} steps ({duration:g} s at dt = {dt:g} s)",
                      self.memory_estimate(1, 1), "Use a larger dt or a shorter duration.")
+        if not isinstance(self.reference, Reference):
+            raise InvalidType(f"reference must be a reference (SinusoidReference, HoldReference, "
+                              f"WaypointReference...), got {given(self.reference)}.")
         text("integrator", self.integrator)
         tableau(self.integrator)
         try:

@@ -13,9 +13,19 @@ duration (its start to at most half of it), as the command line does::
     integrator = "ode3"            # euler | ode3 | rk4
     initial_offset = [0.1, 0.2]    # [rad], per joint
 
-    [reference]                    # SinusoidReference
+    [reference]                    # kind = "sinusoid" (the default): SinusoidReference
     amplitude = 0.2
     frequency = 0.1
+
+    # or a set-point (HoldReference), or timed joint waypoints (WaypointReference):
+    # [reference]
+    # kind = "hold"
+    # offset = [0.2, -0.1]         # [rad], from the centre
+    # [reference]
+    # kind = "waypoints"
+    # points = [[0.0, 0.0], [0.4, -0.2], [0.1, 0.3]]   # offsets (absolute = true: positions)
+    # times = [0.0, 2.0, 4.0]      # [s]; or leave out and give v_max and a_max
+    # profile = "quintic"          # quintic | trapezoid
 
     [saturation]                   # Saturation
     limits = 100.0
@@ -41,6 +51,12 @@ duration (its start to at most half of it), as the command line does::
     [gains.rules.ctc]              # a baseline's TuningRule constants (ftc-pin tune writes them)
     bandwidth_scale = 1.5
 
+A ``[reference]`` without ``kind`` (or with ``kind = "sinusoid"``) changes the scenario's
+sinusoid field by field, as before; one with another kind builds that kind from its keys,
+keeping the scenario's reference centre (the arm's home) unless ``centre`` is given. An
+unknown kind, or a key the kind does not have, is refused in one line that lists the valid
+ones.
+
 Python 3.11's ``tomllib`` reads the file (``tomli`` on 3.10), as UTF-8; a UTF-8
 byte-order mark at its start (Windows editors save one) is accepted and skipped.
 """
@@ -58,6 +74,7 @@ from ftc_pin.control.funnel import Funnel
 from ftc_pin.control.gains import GainSet
 from ftc_pin.control.reference import SinusoidReference
 from ftc_pin.control.registry import controller_entry
+from ftc_pin.control.waypoints import HoldReference, WaypointReference
 from ftc_pin.exceptions import FtcPinError, ScenarioError
 from ftc_pin.plant.actuators import FAULT_KINDS, Saturation
 from ftc_pin.plant.disturbances import ExternalForce, Friction
@@ -70,6 +87,9 @@ else:  # pragma: no cover - Python 3.10
 
 _PIECES = {"reference": SinusoidReference, "saturation": Saturation, "friction": Friction,
            "external_force": ExternalForce}
+#: The ``[reference] kind = ...`` values and the dataclass each builds.
+REFERENCE_KINDS = {"sinusoid": SinusoidReference, "hold": HoldReference,
+                   "waypoints": WaypointReference}
 _SCALAR_FIELDS = {"duration", "dt", "integrator", "initial_offset", "initial_velocity",
                   "metrics_window", "max_velocity"}
 
@@ -131,6 +151,50 @@ def _build(cls, mapping, where: str, base=None):
         raise ScenarioError(f"[{where}]: {exc}") from exc
 
 
+def _reference(table, base):
+    """The [reference] table → a reference of its ``kind`` (module docstring)."""
+    if not isinstance(table, dict):
+        raise ScenarioError(f"[reference] must be a table, got {given(table)}.")
+    table = dict(table)
+    if "kind" not in table:
+        if isinstance(base, SinusoidReference):
+            return _build(SinusoidReference, table, "reference", base=base)
+        return _build(SinusoidReference, table, "reference")
+    kind = table.pop("kind")
+    if kind not in REFERENCE_KINDS:
+        raise ScenarioError("[reference] kind must be one of " + ", ".join(REFERENCE_KINDS)
+                            + f", got {given(kind)}.")
+    cls = REFERENCE_KINDS[kind]
+    where = f"reference (kind = \"{kind}\")"
+    if isinstance(base, cls) and kind == "sinusoid":
+        return _build(cls, table, where, base=base)
+    centre = getattr(base, "centre", None)
+    if "centre" not in table and centre is not None and not table.get("absolute", False):
+        table["centre"] = [float(x) for x in centre]
+    return _build(cls, table, where)
+
+
+def reference_table(reference) -> dict:
+    """The ``[reference]`` mapping that :func:`apply_overrides` turns back into ``reference``.
+
+    Raises:
+        ScenarioError: the reference is not one of :data:`REFERENCE_KINDS` (a custom kind has
+            no TOML form).
+    """
+    kinds = {cls: kind for kind, cls in REFERENCE_KINDS.items()}
+    cls = type(reference)
+    if cls not in kinds:
+        raise ScenarioError(f"a {cls.__name__} has no [reference] table; the kinds are "
+                            + ", ".join(REFERENCE_KINDS) + ".")
+    kind = kinds[cls]
+    table: dict[str, Any] = {"kind": kind}
+    for name in _fields(cls):
+        value = getattr(reference, name)
+        if value is not None:
+            table[name] = value.tolist() if hasattr(value, "tolist") else value
+    return table
+
+
 def _faults(value, source: str) -> tuple:
     if not isinstance(value, list) or not all(isinstance(e, dict) for e in value):
         raise ScenarioError(f"'faults' must be an array of tables ([[faults]] with a kind = ...) "
@@ -182,7 +246,9 @@ def _apply(data: dict, scenario: Scenario, gains: GainSet | None, source: str):
     updates: dict[str, Any] = {}
     scenario_fields = _fields(Scenario)
     for key, value in data.items():
-        if key in _PIECES:
+        if key == "reference":
+            updates[key] = _reference(value, scenario.reference)
+        elif key in _PIECES:
             if value is False:
                 if key in ("friction", "external_force"):
                     updates[key] = None
