@@ -11,14 +11,17 @@ import math
 import sys
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
+import ftc_pin
 from ftc_pin.control.reference import Reference, SinusoidReference
 from ftc_pin.control.waypoints import (
     QUINTIC_PEAK_ACCELERATION,
     QUINTIC_PEAK_VELOCITY,
     HoldReference,
     WaypointReference,
+    least_duration,
     quintic,
 )
 from ftc_pin.exceptions import InvalidReference, InvalidType, ReferenceBeyondLimits, ScenarioError
@@ -311,3 +314,54 @@ def test_a_run_tracks_the_reference_in_both_engines(name, arm):
     assert np.abs(fast.e[-1]).max() < 1e-5
     np.testing.assert_array_equal(fast.arrays["q_ref"][-1],
                                   ref.centre_for(arm) + ref.sample(8.0, 2).offset)
+
+
+def test_times_from_the_arms_velocity_limits(arm):
+    """timed(): v_max = ½ × the URDF's 10 rad/s, a_max = v_max / 0.5 s; each segment the least
+    time those allow, so the reference stays within them and reaches each waypoint."""
+    points = [[0.0, 0.0], [1.5, -1.0], [-0.5, 0.5]]
+    for profile in ("quintic", "trapezoid"):
+        ref = WaypointReference.timed(arm, points, profile=profile)
+        np.testing.assert_array_equal(ref.v_max, [5.0, 5.0])
+        np.testing.assert_array_equal(ref.a_max, [10.0, 10.0])
+        T = ref._times
+        for k in range(2):
+            D = np.subtract(points[k + 1], points[k])
+            assert T[k + 1] - T[k] == pytest.approx(least_duration(profile, D, ref.v_max,
+                                                                   ref.a_max), rel=1e-12)
+        r = ref.sample_many(np.linspace(0, ref.final_time, 100001), 2)
+        assert np.abs(r.velocity).max() <= 5.0 * (1 + 1e-9)
+        assert np.abs(r.acceleration).max() <= 10.0 * (1 + 1e-6)
+        np.testing.assert_allclose(ref.sample(T[1], 2).offset, points[1], atol=1e-12)
+        ref.check(arm)
+
+
+def test_a_continuous_joint_takes_offsets_on_its_circle():
+    """A revolute-unbounded joint (nq = 2, no range) and a limited one: the waypoint offset of
+    7 rad is added on the circle, only the limited joint is checked against its range."""
+    model = pin.Model()
+    j1 = model.addJoint(0, pin.JointModelRUBZ(), pin.SE3.Identity(), "spin")
+    model.appendBodyToJoint(j1, pin.Inertia.FromBox(1.0, 0.3, 0.1, 0.1),
+                            pin.SE3(np.eye(3), np.array([0.15, 0.0, 0.0])))
+    j2 = model.addJoint(j1, pin.JointModelRY(), pin.SE3(np.eye(3), np.array([0.3, 0.0, 0.0])),
+                        "elbow")
+    model.appendBodyToJoint(j2, pin.Inertia.FromBox(0.5, 0.2, 0.05, 0.05),
+                            pin.SE3(np.eye(3), np.array([0.1, 0.0, 0.0])))
+    model.addFrame(pin.Frame("tip", j2, 0, pin.SE3(np.eye(3), np.array([0.2, 0.0, 0.0])),
+                             pin.OP_FRAME))
+    model.effortLimit[:] = 50.0
+    model.lowerPositionLimit[2], model.upperPositionLimit[2] = -1.0, 1.0
+    model.velocityLimit[:] = 3.0
+    robot = ftc_pin.RobotModel(model, name="spin", end_effector="tip")
+    assert not robot.is_euclidean
+    with pytest.raises(ReferenceBeyondLimits) as info:
+        WaypointReference(points=[[0, 0], [4.0, 1.5]], times=[0, 3]).check(robot)
+    _one_line(info, "joint 'elbow'", "waypoint 1", "upper position limit 1")
+    with pytest.raises(InvalidReference, match="continuous joints"):
+        WaypointReference(points=[[0, 0], [4.0, 0.5]], times=[0, 3], absolute=True).check(robot)
+    ref = WaypointReference(points=[[0, 0], [4.0, 0.5], [7.0, -0.5]], times=[0, 3, 6])
+    sc = Scenario(duration=7.0, reference=ref, saturation=Saturation(50.0),
+                  metrics_window=(0.0, 7.0))
+    r = simulate(PAPER_GAINS.controller("ftbceso", robot), sc, engine="python")
+    np.testing.assert_allclose(r.arrays["position_ref"][-1], [7.0 - 2 * np.pi, -0.5], atol=1e-12)
+    assert np.abs(r.e).max() < 1e-3
