@@ -320,6 +320,25 @@ class SimulationDiverged(FtcPinError):
         )
 
 
+class ControllerFailed(RunFailed):
+    """A control law raised, or took longer than its limit for one step: the run stops there.
+
+    Attributes:
+        law: the law's kernel (its qualified name, and ``file:line`` where it failed).
+        time: the step's time [s].
+        controller: the controller's name, once known (the simulator adds it).
+        joint, quantity: as :class:`SimulationDiverged`'s, for a result that records it.
+    """
+
+    joint = ""
+    quantity = "the controller's law"
+
+    def __init__(self, law: str, time: float, problem: str, controller: str = ""):
+        self.law, self.time, self.problem, self.controller = law, float(time), problem, controller
+        who = f"the {controller} controller's law {law}" if controller else f"the law {law}"
+        super().__init__(f"{who} {problem} at t = {self.time:.6g} s; fix the law and run again.")
+
+
 class RenderError(FtcPinError):
     """Off-screen rendering failed."""
 

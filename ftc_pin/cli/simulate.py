@@ -131,8 +131,11 @@ def cmd_simulate(args) -> int:
               f"{out}/replay.html")
     lost = diverged(summary)
     if lost:
-        print(f"ftc-pin: {', '.join(lost)} diverged (their results are written, marked "
-              "diverged)", file=sys.stderr)
+        causes = {k: summary["controllers"][k].get("stopped_by") for k in lost}
+        said = ", ".join(f"{k} ({'its law failed' if causes[k] == 'law' else 'diverged'})"
+                         for k in lost)
+        print(f"ftc-pin: {said}: the results up to there are written, marked so in "
+              "metrics.json", file=sys.stderr)
         return EXIT_RUN_FAILED
     return 0
 

@@ -54,6 +54,8 @@ every law.
 from __future__ import annotations
 
 import logging
+import os
+import time
 from typing import Any, Callable, NamedTuple
 
 import numpy as np
@@ -65,12 +67,17 @@ from ftc_pin._numba import njit
 from ftc_pin.control.funnel import Funnel, FunnelKernel
 from ftc_pin.control.observer import ExtendedStateObserver, ObserverGains
 from ftc_pin.control.recovery import DEFAULT_RECOVERY, Recovery
-from ftc_pin.exceptions import InvalidParameter, InvalidType
+from ftc_pin.exceptions import ControllerFailed, FtcPinError, InvalidParameter, InvalidType
 
 logger = logging.getLogger(__name__)
 
 #: the rows of a law's ``out`` (2, nv): the command u_law, the law's own error coordinate
 LAW_U, LAW_Z = 0, 1
+
+#: the wall time one call of a plain-Python law may take [s] (its first call excepted): beyond
+#: it the run stops with :class:`~ftc_pin.exceptions.ControllerFailed` (a 30 s run at 1 kHz at
+#: 1 s a step would take eight hours)
+LAW_STEP_LIMIT = 1.0
 
 #: the compiled kernel of each parameter NamedTuple class
 _KERNELS: dict[type, Callable] = {}
@@ -138,9 +145,43 @@ def apply_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_pr
 
     ``out`` is filled with NaN first (in both engines): an entry the kernel leaves unwritten
     is NaN, which the run's check of the command stops, never a stale or uninitialised value.
+
+    Raises:
+        ControllerFailed: the kernel raised (a wrong shape written into ``out`` included), or
+            a plain-Python kernel took longer than :data:`LAW_STEP_LIMIT` for one step.
     """
     out.fill(np.nan)
-    kernel_for(p)(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out)
+    kernel = kernel_for(p)
+    start = time.perf_counter()
+    try:
+        kernel(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out)
+    except FtcPinError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - the user's law: its error, named, in one line
+        raise ControllerFailed(_where(kernel, exc), t, "raised " + _one_line(exc)) from exc
+    took = time.perf_counter() - start
+    if took > LAW_STEP_LIMIT and t > 0.0 and not isinstance(kernel, Dispatcher):
+        raise ControllerFailed(_where(kernel, None), t, f"took {took:.3g} s for one step (the "
+                               f"limit of a plain-Python law is {LAW_STEP_LIMIT:g} s)")
+
+
+def _where(kernel, exc: BaseException | None) -> str:
+    """The kernel's name, and the file:line of the innermost frame of ``exc`` in its module."""
+    name = getattr(kernel, "__qualname__", repr(kernel))
+    code = getattr(kernel, "__code__", None)
+    if code is None:
+        return name
+    line = code.co_firstlineno
+    tb = exc.__traceback__ if exc is not None else None
+    while tb is not None:
+        if tb.tb_frame.f_code.co_filename == code.co_filename:
+            line = tb.tb_lineno
+        tb = tb.tb_next
+    return f"{name} ({os.path.basename(code.co_filename)}:{line})"
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(f"{type(exc).__name__}: {exc}".split())
 
 
 @overload(apply_law)

@@ -128,6 +128,8 @@ def controller_summary(result, scenario: Scenario) -> dict:
     entry = {"status": "ok" if d is None else "diverged",
              "diverged_at": None if d is None else d.t,
              "cause": None if d is None else d.message,
+             # a law that raised or stalled (ControllerFailed) or a non-finite state
+             "stopped_by": None if d is None else ("law" if not d.joint else "divergence"),
              "funnel_resets": len(result.metadata.get("funnel_resets", [])),
              "observer_resets": len(result.metadata.get("observer_resets", [])),
              "lost_joints": [] if d is not None else lost_joints(result),
@@ -186,8 +188,9 @@ def summary_table(summary: dict) -> str:
     for kind, m in summary["controllers"].items():
         if m["status"] != "ok":
             lines.append(f"{kind:10s}{'—':>{w1}s}{'—':>{w2}s}{'—':>{w3}s}{m['funnel_violations']:14d}"
-                         f"{m['funnel_resets']:8d}{m['saturation_time']:15.3f}  diverged at "
-                         f"t = {m['diverged_at']:.4g} s")
+                         f"{m['funnel_resets']:8d}{m['saturation_time']:15.3f}  "
+                         + ("law failed" if m.get("stopped_by") == "law" else "diverged")
+                         + f" at t = {m['diverged_at']:.4g} s")
             continue
         lost = m.get("lost_joints") or []
         lines.append(f"{kind:10s}{m['ise']:{w1}.5f}{m['iae']:{w2}.3f}{m['max_abs_error']:{w3}.2e}"

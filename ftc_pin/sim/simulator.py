@@ -46,6 +46,7 @@ from ftc_pin.control.port import Controller, is_compiled
 from ftc_pin.control.recovery import check_accommodation
 from ftc_pin.control.reference import check_samples
 from ftc_pin.exceptions import (
+    ControllerFailed,
     InvalidParameter,
     InvalidType,
     NativeKernelUnavailable,
@@ -239,13 +240,22 @@ def simulate(controller: Controller, scenario: Scenario, plant=None, *,
     divergence = None
     try:
         _run_loop(models, run, rec, progress)
-    except SimulationDiverged as exc:
+    except (ControllerFailed, SimulationDiverged) as exc:
+        divergence = _named(exc, controller.name)
         if on_divergence == "raise" or rec.done < 0:
-            raise
-        divergence = exc
+            if divergence is exc:
+                raise
+            raise divergence from exc.__cause__
         rec.truncate(rec.done + 1)      # rows 0..done are complete: the result stops there
-        logger.info("%s diverged at t = %.4g s: %s", controller.name, exc.time, exc)
+        logger.info("%s stopped at t = %.4g s: %s", controller.name, divergence.time, divergence)
     return _assemble(run, rec, scenario, divergence)
+
+
+def _named(exc, name: str):
+    """A law's failure with the controller's name in it (a divergence as it is)."""
+    if isinstance(exc, ControllerFailed) and not exc.controller:
+        return ControllerFailed(exc.law, exc.time, exc.problem, name)
+    return exc
 
 
 #: the plants :func:`simulate` builds by name
@@ -415,12 +425,26 @@ def _run_loop(models, run: RunInputs, rec: Records, progress) -> None:
     chunk = max(1, (n + 1) // 100) if progress is not None else n + 1
     for k0 in range(0, n + 1, chunk):
         k1 = min(n + 1, k0 + chunk)
-        status, k = runner(k0, k1, n, *packs)
+        try:
+            status, k = runner(k0, k1, n, *packs)
+        except ControllerFailed as exc:     # the law raised at a step of this chunk
+            rec.done = _rows_before(run.times, exc.time)
+            raise
         rec.done = k if status == OK else rec.done
         if status != OK:
             _fail(run, rec, k, status, y_next)
         if progress is not None:
             progress((k1 - 1) / n if n else 1.0)
+
+
+def _rows_before(times, t: float) -> int:
+    """The last complete row when the law failed at time t (a step's or a stage's time).
+
+    The step k with t_k <= t < t_{k+1} did not finish: its row is dropped, as a step whose
+    torque is not finite is (:func:`_fail`), so rows 0..k-1 stand.
+    """
+    k = int(np.searchsorted(times, t, side="right")) - 1
+    return k - 1
 
 
 def _assemble(run: RunInputs, rec: Records, scenario: Scenario, divergence) -> SimResult:
