@@ -8,6 +8,7 @@ import re
 from pathlib import Path
 
 import ftc_pin.exceptions as exceptions
+from ftc_pin.control.sources import ENTRY_POINT_GROUP
 
 ROOT = Path(__file__).resolve().parent.parent
 PKG = ROOT / "ftc_pin"
@@ -42,6 +43,8 @@ def test_every_dotted_name_resolves():
         for match in DOTTED.finditer(text):
             name = match.group(0).rstrip(".")
             if name.endswith(("_py", "_json")):      # file names such as ftc_pin.toml keep
+                continue
+            if name == ENTRY_POINT_GROUP:       # the plugins' entry-point group, not a module
                 continue
             if not _resolves(name):
                 line = text.count("\n", 0, match.start()) + 1

@@ -130,7 +130,7 @@ def check_samples(model, centre: np.ndarray, sample: ReferenceSample,
     vmax = np.asarray(vmax, dtype=float)
     for j in np.flatnonzero(np.isfinite(vmax) & (vmax > 0)):
         speed = np.abs(sample.velocity[:, j])
-        over = speed > vmax[j] * (1 + 1e-9)
+        over = speed - vmax[j] > 1e-9 * vmax[j]      # no overflow for vmax near 1e308
         if over.any():
             k = int(np.argmax(over))
             raise ReferenceBeyondLimits(
@@ -241,7 +241,7 @@ class SinusoidReference:
         """
         nv = model.nv
         A, w, phi, b = self.arrays(nv)
-        still = A * np.sin(phi) + b
+        still = A * libm_sin_cos(phi)[0] + b
         top = np.where(w > 0, b + A, still)
         bottom = np.where(w > 0, b - A, still)
         speed = A * w
