@@ -21,7 +21,7 @@ from ftc_pin.exceptions import InvalidGain, InvalidParameter
 from ftc_pin.model.payload import with_payload
 from ftc_pin.plant.actuators import BiasFault, Saturation
 
-BASELINES = ("pdg", "ctc", "ladrc", "smc", "stsmc", "nftsm", "ppc")
+BASELINES = ("pdg", "ctc", "ladrc", "smc", "stsmc", "nftsm", "ppc", "ctc_pid", "pdg_pid", "smc_thin")
 
 
 def clean(duration, **overrides):

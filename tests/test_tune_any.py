@@ -28,7 +28,7 @@ from ftc_pin.studies.tuned_league import (
 )
 
 SHORT = paper_scenario(duration=0.6, metrics_window=(0.2, 0.6))
-BASELINES = ("pdg", "ctc", "ladrc", "smc", "stsmc", "nftsm")
+BASELINES = ("pdg", "ctc", "ladrc", "smc", "stsmc", "nftsm", "ctc_pid", "pdg_pid", "smc_thin")
 #: the shipped controllers (a test may have registered a toy law beside them)
 SHIPPED = ("bc", "bceso", "ftbceso") + BASELINES
 
@@ -39,7 +39,7 @@ def _params_equal(a, b) -> bool:
 
 
 def test_every_shipped_controller_declares_a_space_without_the_funnel_for_comparisons():
-    """All nine are tunable; the comparison drops exactly the variables that move the funnel."""
+    """All twelve are tunable; the comparison drops exactly the variables that move the funnel."""
     assert set(SHIPPED) <= set(controller_names())
     for name in SHIPPED:
         declared = tuning_space(name).variables(PAPER_GAINS)

@@ -36,6 +36,7 @@ BUILTIN_LAWS = (
     "ftc_pin.control.baselines.super_twisting",
     "ftc_pin.control.baselines.nftsm",
     "ftc_pin.control.baselines.ppc",
+    "ftc_pin.control.baselines.pid",
 )
 
 

@@ -119,3 +119,82 @@ register_controller("smc", build, summary="sliding mode with a boundary layer",
                     tuning_space=TUNING_SPACE,
                     reference="Slotine & Li, Applied Nonlinear Control, 1991, ch. 7 "
                               "(7.3), (7.5), §7.2; Slotine & Li, IJRR 6(3), 1987")
+
+
+# --- smc_thin: the layer sized by the sampling, not by the balance condition (issue 35) -------
+#
+# With Φ = k/λ (smc) the disturbance never pushes s out of the layer on the paper's scenario,
+# where the law is ë + 2λė + λ²e = 0: ctc's PD. smc_thin keeps λ and k and takes the thinnest
+# layer the sampled loop resolves: inside it ṡ = −(k/Φ)s, whose forward-Euler step is stable
+# for (k/Φ)h < 2 and smooth (no sign flip per step) for (k/Φ)h < 1; Φ = c k h with c = 5 puts
+# the layer's bandwidth k/Φ at a fifth of the sampling rate, (k/Φ)h = 0.2 (200 rad/s at 1 kHz
+# against λ = 22 rad/s on the paper's arm: 9× thinner than smc's), capped at k/λ for a loop
+# sampled so slowly that the balance layer is the thinner one. Outside |s| ≤ Φ the switching
+# term −k sgn(s) acts (Slotine & Li 1991, §7.2; the sampling bound on the layer: Young, Utkin
+# & Özgüner, IEEE TCST 7(3), 1999).
+
+#: the layer's bandwidth k/Φ is at most 1/(LAYER_PERIODS·h): a fifth of the sampling rate
+LAYER_PERIODS = 5.0
+
+
+class ThinSlidingModeParams(NamedTuple):
+    """Packed (smc_thin): λ, k, Φ_balance = k/λ (the cap), shape (nv,); the layer's periods c.
+
+    Φ_i = min(phi_cap_i, c·k_i·h) at the control period h (:func:`thin_layer`).
+    """
+
+    lam: np.ndarray
+    k: np.ndarray
+    phi_cap: np.ndarray
+    periods: float
+
+
+@njit(cache=True)
+def thin_layer(p, i, dt):
+    """Φ_i = min(Φ_balance,i, c·k_i·dt) [rad/s] (docs/baselines.md, "smc_thin")."""
+    return min(p.phi_cap[i], p.periods * p.k[i] * dt)
+
+
+@njit(cache=True)
+def thin_sliding_mode_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev,
+                          out):
+    """The law of ``smc`` with Φ = min(k/λ, c k h) (:func:`thin_layer`); out[1] = s."""
+    n = e1.shape[0]
+    a = np.empty(n)
+    for i in range(n):
+        ed = v[i] - xd_dot[i]
+        s = ed + p.lam[i] * e1[i]
+        a[i] = xd_ddot[i] - p.lam[i] * ed - p.k[i] * sat(s / thin_layer(p, i, dt))
+        out[1, i] = s
+    inverse_dynamics(M, C, G, v, a, out[0])
+
+
+register_kernel(ThinSlidingModeParams, thin_sliding_mode_law)
+
+
+def thin_params(model, rule: TuningRule = DEFAULT_RULE) -> ThinSlidingModeParams:
+    """λ = ωn, k = D + η; Φ = boundary_scale · min(k/λ, 5 k h) at the run's period h."""
+    r = tune(model, rule)
+    k = r.disturbance + r.eta
+    g = SlidingModeGains(r.omega_n, k, r.boundary_scale * (k / r.omega_n)).pack(model.nv)
+    return ThinSlidingModeParams(lam=g.lam, k=g.k, phi_cap=g.phi,
+                                 periods=float(LAYER_PERIODS * r.boundary_scale))
+
+
+def build_thin(model, gains, recovery):
+    """SMC whose layer's bandwidth is set by the sampling period (:func:`thin_params`)."""
+    params = thin_params(model, gains.rule_for("smc_thin"))
+    return baseline_controller(model, gains, recovery, name="smc_thin", params=params,
+                               settings=as_list(params))
+
+
+#: the same constants as smc's (λ = ωn, δ, the layer's multiplier)
+THIN_TUNING_SPACE = RuleSpace("smc_thin", (decade("bandwidth_scale"),
+                                           decade("disturbance_fraction"),
+                                           decade("boundary_scale")))
+
+register_controller("smc_thin", build_thin,
+                    summary="sliding mode, boundary layer sized by the sampling period",
+                    tuning_space=THIN_TUNING_SPACE,
+                    reference="Slotine & Li, Applied Nonlinear Control, 1991, §7.2 (layer, "
+                              "bandwidth bounds); Young, Utkin & Özgüner, IEEE TCST 7(3), 1999")
