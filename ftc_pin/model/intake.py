@@ -495,7 +495,7 @@ def load_arm(urdf=None, robot: str | None = None, *, lock=None, ee: str | None =
     limits, effort_source, estimated, effort_notices = _decide_effort_limits(
         probe, np.asarray(home), effort_limit)
     notices.extend(effort_notices)
-    warnings = limit_warnings(model, np.asarray(home))
+    warnings = list(text.inertia_warnings) + limit_warnings(model, np.asarray(home))
     for line in warnings:        # said once, on stderr (the notices go to stdout)
         logger.warning("%s: %s", label, line)
     intake = IntakeReport(source=source, urdf=str(path), robot_name=text.robot_name,

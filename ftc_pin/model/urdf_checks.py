@@ -23,6 +23,7 @@ carry and Pinocchio runs with: negligible negative eigenvalues (above
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -55,6 +56,8 @@ class UrdfText:
         no_inertial: links without an ``<inertial>`` element, in file order.
         link_mass: {link: mass [kg]} of the links that have one.
         warnings: sentences about values that are accepted but not quite physical.
+        inertia_warnings: links whose inertia is out of proportion with their size
+            (:func:`implausible_inertias`): logged as intake warnings.
     """
 
     path: Path
@@ -64,6 +67,7 @@ class UrdfText:
     no_inertial: tuple
     link_mass: dict
     warnings: tuple = ()
+    inertia_warnings: tuple = ()
 
 
 def read_urdf(path) -> UrdfText:
@@ -108,7 +112,7 @@ def read_urdf(path) -> UrdfText:
                         if link.find("inertial") is None)
     return UrdfText(path=path, text=text, robot_name=root.get("name", ""), mimic=mimic,
                     no_inertial=no_inertial, link_mass=link_mass,
-                    warnings=tuple(warnings))
+                    warnings=tuple(warnings), inertia_warnings=tuple(implausible_inertias(root)))
 
 
 #: File stems that say nothing about the arm (``model.urdf``): it is shown by its <robot name>.
@@ -382,5 +386,159 @@ def check_physical(root, source: str, warnings: list | None = None) -> dict:
     return masses
 
 
-__all__ = ["FOREIGN_NAMESPACE", "GENERIC_STEMS", "NoInertia", "NotSerialArm", "PhysicallyInvalid", "UrdfText",
-           "arm_label", "check_physical", "parse_urdf_xml", "read_urdf"]
+#: A link's radius of gyration above this multiple of its size R is implausible. A rigid body
+#: has k ≤ R exactly (:func:`implausible_inertias`); the factor 2 leaves room for a size the
+#: file understates (a collision shape smaller than the part, mass in a motor off the axis).
+GYRATION_FACTOR = 2.0
+#: The bound on a radius of gyration [m] when the link's size is not known from the file
+#: (meshes, or no geometry: the child joints give a lower bound only). An industrial arm's
+#: links are at most about 1 m long, so their k is well under 1 m; 2 m no manipulator link
+#: reaches, and issue 37's forearm (k = 4.2 m) is far past it.
+GYRATION_ABSOLUTE = 2.0
+#: An inertia beyond the bound by less than this [kg·m²] is not said. URDFs put placeholder
+#: inertias (1e-3, 1e-2 kg·m²) on sensor frames, finger phalanges and virtual links of a few
+#: grams: out of proportion, but too small to move an arm's torques (a forearm's is 0.01–1
+#: kg·m²; issue 37's 128 kg·m² is 98 kg·m² beyond its bound).
+INERTIA_NEGLIGIBLE = 0.01
+
+
+def implausible_inertias(root) -> list[str]:
+    """One warning per link whose inertia is out of proportion with its size (issue 37, class 5).
+
+    A body's radius of gyration about its centre of mass, k = sqrt(I_max / m) with I_max its
+    largest principal moment, is at most the distance R from the centre of mass to the
+    body's farthest point (I = Σ m_i r_i² ≤ m R²). R is estimated from what the file says
+    of the link's extent, each measured from the ``<inertial>`` origin: the link's frame
+    (its parent joint's axis), its child joints' origins and its primitive
+    ``<visual>``/``<collision>`` shapes (box, cylinder, sphere, capsule: their origin plus
+    their bounding radius). The rule, generous for a mass the
+    geometry does not show (a simplified collision shape, a motor):
+
+        k > GYRATION_FACTOR · R                           (primitive shapes only: the
+                                                           link's extent is known),
+        k > max(GYRATION_FACTOR · R, GYRATION_ABSOLUTE)   (meshes, or no geometry: R from
+                                                           child joints is a lower bound).
+
+    A link is said only when its inertia matters: some joint moves it (not the base, nor a
+    link fixed to it), and I_max exceeds m·bound² by more than :data:`INERTIA_NEGLIGIBLE`.
+    A forearm of 7.4 kg with 128 kg·m² (k = 4.2 m) 0.3 m long is flagged either way; the
+    paper's arm (point masses) and the 76 example-robot-data URDFs are not.
+    """
+    links = {link.get("name", "?"): link for link in root.findall("link")}
+    children: dict[str, list] = {}
+    parent_of: dict[str, tuple] = {}
+    for joint in root.findall("joint"):
+        parent, child = joint.find("parent"), joint.find("child")
+        if parent is not None:
+            origin = joint.find("origin")
+            xyz = _xyz(None if origin is None else origin.get("xyz"))
+            children.setdefault(parent.get("link", "?"), []).append((xyz, 0.0))
+            if child is not None:
+                parent_of[child.get("link", "?")] = (parent.get("link", "?"), joint.get("type"))
+    out = []
+    for name, link in links.items():
+        inertial = link.find("inertial")
+        if inertial is None or not _moved(name, parent_of):
+            continue
+        try:
+            mass = float(inertial.find("mass").get("value"))  # type: ignore[union-attr]
+            el = inertial.find("inertia")
+            vals = {k: float(el.get(k, "0")) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+        except (AttributeError, TypeError, ValueError):
+            continue
+        if not mass > 0:
+            continue
+        inertia = np.array([[vals["ixx"], vals["ixy"], vals["ixz"]],
+                            [vals["ixy"], vals["iyy"], vals["iyz"]],
+                            [vals["ixz"], vals["iyz"], vals["izz"]]])
+        if not np.all(np.isfinite(inertia)):
+            continue
+        i_max = float(np.linalg.eigvalsh(inertia)[-1])
+        if i_max <= 0:
+            continue
+        gyration = math.sqrt(i_max / mass)
+        origin = inertial.find("origin")
+        com = _xyz(None if origin is None else origin.get("xyz"))
+        shapes, meshes = _shapes(link)
+        points = [(np.zeros(3), 0.0)] + children.get(name, []) + shapes   # its joint's frame
+        size = max((float(np.linalg.norm(p - com)) + r for p, r in points), default=0.0)
+        known = bool(shapes) and not meshes
+        bound = GYRATION_FACTOR * size if known else max(GYRATION_FACTOR * size,
+                                                         GYRATION_ABSOLUTE)
+        if gyration > bound and i_max - mass * bound ** 2 > INERTIA_NEGLIGIBLE:
+            out.append(_inertia_warning(name, mass, i_max, size, bound, known))
+    return out
+
+
+def _moved(link: str, parent_of: dict) -> bool:
+    """Whether a joint that is not fixed lies between ``link`` and the root (a cycle: False)."""
+    seen = set()
+    while link in parent_of and link not in seen:
+        seen.add(link)
+        link, kind = parent_of[link]
+        if kind != "fixed":
+            return True
+    return False
+
+
+def _inertia_warning(name: str, mass: float, i_max: float, size: float, bound: float,
+                     known: bool) -> str:
+    """The intake line of one implausible inertia: the numbers, the bound and the fix."""
+    gyration = math.sqrt(i_max / mass)
+    extent = (f"{GYRATION_FACTOR:g} × the link's size {size:.3g} m (its frame, child joints "
+              "and shapes from its centre of mass)" if known else
+              f"{bound:.3g} m (the link's size is not known from the file: meshes or no "
+              "geometry)")
+    return (f"link '{name}' has an implausible inertia: {mass:.4g} kg with a largest "
+            f"principal moment of {i_max:.4g} kg·m² is a radius of gyration sqrt(I/m) = "
+            f"{gyration:.3g} m, more than {extent}; check the URDF's <inertial> of '{name}' "
+            f"(<inertia> in kg·m² about the centre of mass: at most m·R² = "
+            f"{mass * bound ** 2:.3g} kg·m² here; a value "
+            "meant in kg·mm² or g·mm² is a common slip), or the run's torques will be out of proportion")
+
+
+def _xyz(text: str | None) -> np.ndarray:
+    try:
+        values = np.array([float(x) for x in (text or "0 0 0").split()])
+    except ValueError:
+        return np.zeros(3)
+    return values if values.shape == (3,) and np.all(np.isfinite(values)) else np.zeros(3)
+
+
+def _shapes(link) -> tuple[list, bool]:
+    """([(centre, bounding radius)] of the link's primitive shapes, whether it has meshes)."""
+    shapes, meshes = [], False
+    for tag in ("visual", "collision"):
+        for element in link.findall(tag):
+            geometry = element.find("geometry")
+            if geometry is None:
+                continue
+            origin = element.find("origin")
+            centre = _xyz(None if origin is None else origin.get("xyz"))
+            radius = _bounding_radius(geometry)
+            if radius is None:
+                meshes = meshes or geometry.find("mesh") is not None
+            else:
+                shapes.append((centre, radius))
+    return shapes, meshes
+
+
+def _bounding_radius(geometry) -> float | None:
+    """The radius of the sphere about its origin that holds a primitive shape (None: a mesh)."""
+    try:
+        if (box := geometry.find("box")) is not None:
+            return 0.5 * float(np.linalg.norm(_xyz(box.get("size"))))
+        if (sphere := geometry.find("sphere")) is not None:
+            return float(sphere.get("radius"))
+        for kind in ("cylinder", "capsule"):
+            if (shape := geometry.find(kind)) is not None:
+                r, half = float(shape.get("radius")), 0.5 * float(shape.get("length"))
+                return math.hypot(r, half) if kind == "cylinder" else r + half
+    except (TypeError, ValueError):
+        return 0.0
+    return None
+
+
+__all__ = ["FOREIGN_NAMESPACE", "GENERIC_STEMS", "GYRATION_ABSOLUTE", "GYRATION_FACTOR",
+           "INERTIA_NEGLIGIBLE", "NoInertia", "NotSerialArm", "PhysicallyInvalid", "UrdfText",
+           "arm_label", "check_physical", "implausible_inertias", "parse_urdf_xml", "read_urdf"]
