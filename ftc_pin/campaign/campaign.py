@@ -15,8 +15,9 @@ with every controller of the campaign (paired comparison); one *row* per run:
   (56)–(57) in rad and ``ise_deg``, ``iae_deg``, ``max_abs_error``,
   ``funnel_violations`` (exit episodes), ``funnel_violation_samples``,
   ``saturation_time``, ``control_effort``, ``max_abs_torque``, ``eso_rms_error``;
-* ``status`` ("ok", "diverged" or "error"), ``diverged``, ``diverged_at`` and
-  ``error`` (the message). A diverged or failed run is never a plausible
+* ``status`` ("ok", "degenerate": :mod:`ftc_pin.sim.degenerate`, "diverged" or
+  "error"), ``diverged``, ``diverged_at`` and ``error`` (the message; a degenerate
+  run's cause). A diverged or failed run is never a plausible
   number: its error indices are ``inf`` (counts cover the time before the
   divergence; an "error" run's counts are 0).
 

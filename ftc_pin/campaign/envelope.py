@@ -18,6 +18,7 @@ from typing import Sequence
 import numpy as np
 
 from ftc_pin._outputs import save_figure
+from ftc_pin.sim.degenerate import FINISHED
 
 FAULT_ORDER = ("loss_of_effectiveness", "bias", "lock_in_place", "float", "hard_over", "none")
 
@@ -40,13 +41,14 @@ def fault_summary(rows: list, controllers: Sequence[str]) -> dict:
         for c in controllers:
             rs = [r for r in rows if r["fault_kind"] == kind and r["controller"] == c
                   and r["status"] != "error"]
-            ok = [r for r in rs if r["status"] == "ok"]
+            ok = [r for r in rs if r["status"] in FINISHED]
             ise = np.array([r["ise"] for r in ok], dtype=float)
             rec = np.array([r["recovery_time"] for r in rs
                             if r.get("recovery_time") is not None], dtype=float)
             out[kind][c] = {
                 "runs": len(rs),
                 "diverged": sum(r["status"] == "diverged" for r in rs),
+                "degenerate": sum(r["status"] == "degenerate" for r in rs),
                 "success_rate": float(np.mean([bool(r["recovered"]) for r in rs])) if rs else None,
                 "ise_median": float(np.median(ise)) if ise.size else None,
                 "ise_p90": float(np.quantile(ise, 0.9)) if ise.size else None,

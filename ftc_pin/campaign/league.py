@@ -23,6 +23,7 @@ import numpy as np
 
 from ftc_pin._outputs import save_figure, write_text
 from ftc_pin.exceptions import CampaignError
+from ftc_pin.sim.degenerate import FINISHED
 
 #: the quantities of the table: (column, label, unit, how it is summarised)
 LEAGUE_COLUMNS = (
@@ -35,7 +36,7 @@ LEAGUE_COLUMNS = (
 
 
 def _value(row, column) -> float:
-    if row["status"] != "ok":
+    if row["status"] not in FINISHED:      # a degenerate run is scored as it ran
         return math.inf
     value = row.get(column)
     return math.inf if value is None else float(value)
@@ -64,7 +65,7 @@ def league(rows: list, controllers: Sequence[str], *, reference: str = "ftbceso"
         duration: the runs' duration [s], for the saturation duty (saturation_time / duration).
 
     Returns:
-        {controller: {"runs", "ok", "diverged", "error", "<label>": value …,
+        {controller: {"runs", "ok", "diverged", "degenerate", "error", "<label>": value …,
         "recovered_rate", "recovery_median_s", "saturation_duty", "win_rate_vs_ref",
         "within_1.1_of_ref"}} plus "_reference" and "_samples".
 
@@ -86,6 +87,7 @@ def league(rows: list, controllers: Sequence[str], *, reference: str = "ftbceso"
         rs = [by[c][s] for s in samples]
         entry: dict = {"runs": len(rs), "ok": sum(r["status"] == "ok" for r in rs),
                        "diverged": sum(r["status"] == "diverged" for r in rs),
+                       "degenerate": sum(r["status"] == "degenerate" for r in rs),
                        "error": sum(r["status"] == "error" for r in rs)}
         for column, label, _, how in LEAGUE_COLUMNS:
             values = np.array([_value(r, column) for r in rs])
@@ -98,11 +100,11 @@ def league(rows: list, controllers: Sequence[str], *, reference: str = "ftbceso"
                 entry[label] = v if math.isfinite(v) else None     # null, never a number
         transient = [r for r in rs if r.get("recovered") is not None
                      and r.get("fault_end") not in (None, "") and not r.get("permanent")]
-        rec = [r for r in transient if r["status"] == "ok" and r["recovered"]]
+        rec = [r for r in transient if r["status"] in FINISHED and r["recovered"]]
         entry["recovered_rate"] = len(rec) / len(transient) if transient else None
         times = [float(r["recovery_time"]) for r in rec if r.get("recovery_time") is not None]
         entry["recovery_median_s"] = float(np.median(times)) if times else None
-        sat = [float(r["saturation_time"]) for r in rs if r["status"] == "ok"]
+        sat = [float(r["saturation_time"]) for r in rs if r["status"] in FINISHED]
         entry["saturation_duty"] = (float(np.median(sat)) / duration
                                     if sat and duration else None)
         ise = np.array([_value(r, "ise") for r in rs])
@@ -127,14 +129,19 @@ def league_markdown(table: dict, controllers: Sequence[str], *, title: str, comm
     ref = table["_reference"]
     labels = [label for _, label, _, _ in LEAGUE_COLUMNS]
     units = {label: unit for _, label, unit, _ in LEAGUE_COLUMNS}
-    head = (["controller", "ok / runs", "diverged"] + [f"{lab} [{units[lab]}]" for lab in labels]
+    degenerate = any(table[c].get("degenerate") for c in controllers)   # a column when any
+    head = (["controller", "ok / runs", "diverged"] + (["degenerate"] if degenerate else [])
+            + [f"{lab} [{units[lab]}]" for lab in labels]
             + ["recovered", "recovery [s]", "sat. duty", f"wins vs {ref}", f"≤ 1.1× {ref}"])
     lines = [f"### {title}", "", f"`{command}` — {table['_samples']} paired samples; medians "
-             "unless marked; a diverged run counts as ISE = ∞ (a loss).", "",
+             "unless marked; a diverged run counts as ISE = ∞ (a loss)"
+             + ("; a degenerate one (saturated, out of range or diagnosing faults never "
+                "injected: sim/degenerate.py) is scored as it ran" if degenerate else "") + ".", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for c in controllers:
         e = table[c]
         cells = [c, f"{e['ok']} / {e['runs']}", str(e["diverged"])]
+        cells += [str(e.get("degenerate", 0))] if degenerate else []
         cells += [_fmt(e[lab]) for lab in labels]
         cells += [_fmt(e["recovered_rate"], 2), _fmt(e["recovery_median_s"], 2),
                   _fmt(e["saturation_duty"], 2), _fmt(e["win_rate_vs_ref"], 2),

@@ -20,6 +20,7 @@ import numpy as np
 
 from ftc_pin._outputs import atomic_write, save_figure
 from ftc_pin.exceptions import CampaignError  # noqa: F401  (re-exported: ftc_pin.campaign.CampaignError)
+from ftc_pin.sim.degenerate import FINISHED
 from ftc_pin.sim.diagnosis_events import SCORE_COLUMNS
 
 METRIC_COLUMNS = ("ise", "iae", "ise_deg", "iae_deg", "max_abs_error", "funnel_violations",
@@ -131,15 +132,20 @@ def repair_tail(path: Path) -> None:
 
 
 def summarize(rows: list, controllers: Sequence[str]) -> dict:
-    """Per controller: runs, ok / diverged / error counts, ISE quantiles, violation rate."""
+    """Per controller: runs, ok / diverged / degenerate / error counts, ISE quantiles, violation rate.
+
+    The ISE quantiles and the violation rate are over the finished runs (ok and degenerate:
+    :data:`~ftc_pin.sim.degenerate.FINISHED`); "ok" counts the ok ones only.
+    """
     out = {}
     for kind in controllers:
         rs = [r for r in rows if r["controller"] == kind]
-        ok = [r for r in rs if r["status"] == "ok"]
+        ok = [r for r in rs if r["status"] in FINISHED]
         ise = np.array([r["ise"] for r in ok])
         out[kind] = {
-            "runs": len(rs), "ok": len(ok),
+            "runs": len(rs), "ok": sum(r["status"] == "ok" for r in rs),
             "diverged": sum(r["status"] == "diverged" for r in rs),
+            "degenerate": sum(r["status"] == "degenerate" for r in rs),
             "error": sum(r["status"] == "error" for r in rs),
             "ise_median": float(np.median(ise)) if ise.size else None,
             "ise_p90": float(np.quantile(ise, 0.9)) if ise.size else None,
@@ -216,13 +222,13 @@ def write_plots(rows: list, campaign, out_dir) -> list[Path]:
     out = Path(out_dir)
     paths = []
     fig, ax = plt.subplots(figsize=(7, 4))
-    finite = [np.log10(r["ise"]) for r in rows if r["status"] == "ok" and r["ise"] > 0]
+    finite = [np.log10(r["ise"]) for r in rows if r["status"] in FINISHED and r["ise"] > 0]
     # bin edges, or a bin count when no run succeeded (matplotlib's stubs take no ndarray)
     edges: Any = np.linspace(min(finite), max(finite) + 1e-9, 25) if finite else 10
     for kind in campaign.controllers:
         vals = [np.log10(r["ise"]) for r in rows
-                if r["controller"] == kind and r["status"] == "ok" and r["ise"] > 0]
-        bad = sum(r["controller"] == kind and r["status"] != "ok" for r in rows)
+                if r["controller"] == kind and r["status"] in FINISHED and r["ise"] > 0]
+        bad = sum(r["controller"] == kind and r["status"] not in FINISHED for r in rows)
         ax.hist(vals, bins=edges, histtype="step", linewidth=1.5,
                 label=f"{kind} (n={len(vals)}, diverged/failed {bad})")
     ax.set_xlabel("log10 ISE [rad²]  (56)")
@@ -244,7 +250,8 @@ def write_plots(rows: list, campaign, out_dir) -> list[Path]:
         rate = []
         for a, b in zip(edges[:-1], edges[1:]):
             sel = [r for r in rs if a <= r["fault_magnitude"] <= b]
-            rate.append(np.mean([r["funnel_violations"] > 0 or r["status"] != "ok" for r in sel])
+            rate.append(np.mean([r["funnel_violations"] > 0 or r["status"] not in FINISHED
+                                 for r in sel])
                         if sel else np.nan)
         ax.plot(centres, rate, styles[n % len(styles)], label=kind, markersize=8 - 2 * n)
     ax.set_xlabel("fault magnitude m (LOE α = 1 − m; bias m·scale; transient m·duration)")
@@ -297,14 +304,21 @@ def write_confusion(rows: list, controllers: Sequence[str], out: Path) -> Path |
 def summary_text(rows: list, controllers: Sequence[str]) -> str:
     """Terminal table of :func:`summarize`."""
     s = summarize(rows, controllers)
-    lines = [(f"{'controller':10s}{'runs':>6s}{'ok':>6s}{'diverged':>10s}{'error':>7s}"
+    degenerate = any(d["degenerate"] for d in s.values())     # a column when any run is
+    lines = [(f"{'controller':10s}{'runs':>6s}{'ok':>6s}{'diverged':>10s}"
+              + (f"{'degenerate':>12s}" if degenerate else "") + f"{'error':>7s}"
               f"{'median ISE [rad²]':>19s}{'p90 ISE':>12s}{'violation rate':>16s}")]
     for kind, d in s.items():
         med = "-" if d["ise_median"] is None else f"{d['ise_median']:.5g}"
         p90 = "-" if d["ise_p90"] is None else f"{d['ise_p90']:.5g}"
         vr = "-" if d["violation_rate"] is None else f"{d['violation_rate']:.2f}"
-        lines.append(f"{kind:10s}{d['runs']:6d}{d['ok']:6d}{d['diverged']:10d}{d['error']:7d}"
+        lines.append(f"{kind:10s}{d['runs']:6d}{d['ok']:6d}{d['diverged']:10d}"
+                     + (f"{d['degenerate']:12d}" if degenerate else "") + f"{d['error']:7d}"
                      f"{med:>19s}{p90:>12s}{vr:>16s}")
+    if degenerate:
+        lines.append("degenerate: finished, but saturated most of the fault-free run, out of "
+                     "the joint range or diagnosing faults never injected (scored as they ran; "
+                     "the cause is in the table's 'error' column)")
     for kind, d in s.items():
         g = d["diagnosis"]
         if not g["runs"]:

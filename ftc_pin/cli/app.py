@@ -31,9 +31,11 @@ DESCRIPTION = ("Finite-time fault-tolerant backstepping control (FTBCESO) of any
 EXIT_CODES_HELP = """\
 exit codes:
   0    success
-  1    a run failed or did nothing: it diverged, a campaign is incomplete or all its runs
-       failed, tune found no gains that run, no Dask scheduler answers, a verification
-       mismatched, or a file could not be written while running
+  1    a run failed or did nothing: it diverged, its law failed, or it was degenerate
+       (saturated most of the fault-free run, out of its joint range, or diagnosing faults
+       never injected: one stderr line names the controller and cause), a campaign is
+       incomplete or all its runs failed, tune found no gains that run, no Dask scheduler
+       answers, a verification mismatched, or a file could not be written while running
   2    bad input or usage: an option, a number, a URDF, a scenario file, an output path,
        a file at an output path that ftc_pin did not write (refused with --force too)
   3    a missing dependency: a C++ compiler, a headless Chromium, an optional package

@@ -218,6 +218,14 @@ def cmd_campaign(args) -> int:
         logger.warning("%d of %d runs failed before simulating (status error; the first: %s); "
                        "see the 'error' column of %s", len(failed), len(result.rows),
                        failed[0].get("error") or "?", result.table)
+    degenerate = [r for r in result.rows if r["status"] == "degenerate"]
+    if degenerate:
+        first = degenerate[0]
+        logger.warning("%d of %d runs are degenerate: finished but no evidence about the "
+                       "controller (the first: %s, %s); they are scored as they ran and counted "
+                       "apart; see the 'status' and 'error' columns of %s", len(degenerate),
+                       len(result.rows), first["controller"], first.get("error") or "?",
+                       result.table)
     if not result.complete:
         for line in result.errors:
             print(f"  task failed: {line}", file=sys.stderr)

@@ -26,7 +26,14 @@ from ftc_pin.control.backstepping import PAPER_CONTROLLERS
 from ftc_pin.control.recovery import Recovery
 from ftc_pin.control.registry import controller_names
 from ftc_pin.exceptions import EXIT_RUN_FAILED
-from ftc_pin.experiments.arm_runs import diverged, run_arm, run_files, summary_table, write_outputs
+from ftc_pin.experiments.arm_runs import (
+    diverged,
+    failure_line,
+    run_arm,
+    run_files,
+    summary_table,
+    write_outputs,
+)
 from ftc_pin.model.loading import load_robot
 from ftc_pin.model.payload import with_payload
 from ftc_pin.presets.arms import default_gains, default_scenario
@@ -64,7 +71,13 @@ def showcase(arm: str, argv=None, description: str = "") -> int:
 
 
 def cmd_simulate(args) -> int:
-    """``ftc-pin simulate``: every input and the output folder are checked before the first run."""
+    """``ftc-pin simulate``: every input and the output folder are checked before the first run.
+
+    Returns 0 when every controller's run is "ok"; :data:`~ftc_pin.exceptions.EXIT_RUN_FAILED`
+    (1) when one diverged, its law failed (``stopped_by``) or it is degenerate
+    (:mod:`ftc_pin.sim.degenerate`), after writing every result and one stderr line naming
+    each such controller and why (:func:`~ftc_pin.experiments.arm_runs.failure_line`).
+    """
     from ftc_pin.cli.progress import Progress
     from ftc_pin.sim.scenario_file import load_scenario_file
 
@@ -129,13 +142,8 @@ def cmd_simulate(args) -> int:
     if args.snapshots:
         print(f"wrote {out}/snapshots.png (key moments), {out}/snapshots/*.png and "
               f"{out}/replay.html")
-    lost = diverged(summary)
-    if lost:
-        causes = {k: summary["controllers"][k].get("stopped_by") for k in lost}
-        said = ", ".join(f"{k} ({'its law failed' if causes[k] == 'law' else 'diverged'})"
-                         for k in lost)
-        print(f"ftc-pin: {said}: the results up to there are written, marked so in "
-              "metrics.json", file=sys.stderr)
+    if diverged(summary):      # stopped or degenerate: one line naming each and why
+        print(failure_line(summary), file=sys.stderr)
         return EXIT_RUN_FAILED
     return 0
 

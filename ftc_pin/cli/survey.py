@@ -82,7 +82,8 @@ def _failure_line(rows, loaded: int, off: list) -> str:
                 "URDF, or drop --plant mujoco to survey on Pinocchio alone")
     bad = [str(r["arm"]) for r in rows if r["status"] != "ok"
            and not str(r["status"]).startswith("refused") and not not_on_mujoco(r)]
-    parts = [f"{len(bad)} of {loaded} arms diverged, left the funnel or did not beat BC "
+    parts = [f"{len(bad)} of {loaded} arms diverged, were degenerate, left the funnel or "
+             "did not beat BC "
              f"({listed(bad)})"] if bad else []
     if off:
         parts.append(f"{len(off)} of {loaded} did not run on the MuJoCo plant asked for "

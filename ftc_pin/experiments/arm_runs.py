@@ -125,9 +125,10 @@ def controller_summary(result, scenario: Scenario) -> dict:
     warnings = result_warnings(result, metrics)
     for line in warnings:
         logger.warning("%s", line)
-    entry = {"status": "ok" if d is None else "diverged",
+    status = "diverged" if d is not None else "degenerate" if result.degenerate else "ok"
+    entry = {"status": status,
              "diverged_at": None if d is None else d.t,
-             "cause": None if d is None else d.message,
+             "cause": d.message if d is not None else (result.degenerate or None),
              # a law that raised or stalled (ControllerFailed) or a non-finite state
              "stopped_by": None if d is None else ("law" if not d.joint else "divergence"),
              "funnel_resets": len(result.metadata.get("funnel_resets", [])),
@@ -170,7 +171,7 @@ def diagnosis_lines(summary: dict) -> list[str]:
 
 
 def summary_table(summary: dict) -> str:
-    """Terminal table of one arm's runs (a diverged controller's row says when and why).
+    """Terminal table of one arm's runs (a diverged controller's row says when, a degenerate one why).
 
     The error columns are labelled in the joints' units (rad; m for prismatic joints; both
     when the arm has both: the indices sum over joints).
@@ -186,7 +187,7 @@ def summary_table(summary: dict) -> str:
              f"{'controller':10s}{heads[0]:>{w1}s}{heads[1]:>{w2}s}{heads[2]:>{w3}s}"
              f"{'funnel exits':>14s}{'resets':>8s}{'sat. time [s]':>15s}  status"]
     for kind, m in summary["controllers"].items():
-        if m["status"] != "ok":
+        if m["status"] == "diverged":
             lines.append(f"{kind:10s}{'—':>{w1}s}{'—':>{w2}s}{'—':>{w3}s}{m['funnel_violations']:14d}"
                          f"{m['funnel_resets']:8d}{m['saturation_time']:15.3f}  "
                          + ("law failed" if m.get("stopped_by") == "law" else "diverged")
@@ -196,7 +197,8 @@ def summary_table(summary: dict) -> str:
         lines.append(f"{kind:10s}{m['ise']:{w1}.5f}{m['iae']:{w2}.3f}{m['max_abs_error']:{w3}.2e}"
                      f"{m['funnel_violations']:14d}{m['funnel_resets']:8d}"
                      f"{m['saturation_time']:15.3f}  "
-                     + ("ok" if not lost else f"ok, lost joint(s): {', '.join(lost)} "
+                     + (f"degenerate: {m['cause']}" if m["status"] == "degenerate"
+                        else "ok" if not lost else f"ok, lost joint(s): {', '.join(lost)} "
                         "(outside the nominal funnel for the last second)")
                      + (f", saturated {100 * m['saturated_fraction']:.0f} % of the run"
                         if m.get("warnings") else ""))
@@ -204,10 +206,24 @@ def summary_table(summary: dict) -> str:
 
 
 def diverged(summary: dict) -> list[str]:
-    """The controllers of a summary that diverged."""
+    """The controllers of a summary that did not finish "ok" (diverged or degenerate)."""
     return [k for k, m in summary["controllers"].items() if m["status"] != "ok"]
 
 
+def failure_line(summary: dict) -> str:
+    """One stderr line naming each controller that is not "ok" and why ("" when all are).
 
-
-
+    A stopped run (diverged, or its law failed: ``stopped_by``) is written up to there; a
+    degenerate one (:mod:`ftc_pin.sim.degenerate`) is written whole, its cause said.
+    """
+    parts, stopped = [], False
+    for kind, m in summary["controllers"].items():
+        if m["status"] == "diverged":
+            stopped = True
+            parts.append(f"{kind} ({'its law failed' if m.get('stopped_by') == 'law' else 'diverged'})")
+        elif m["status"] != "ok":
+            parts.append(f"{kind} ({m['status']}: {m.get('cause') or 'no cause recorded'})")
+    if not parts:
+        return ""
+    return (f"ftc-pin: {', '.join(parts)}: the results "
+            + ("up to there are" if stopped else "are") + " written, marked so in metrics.json")

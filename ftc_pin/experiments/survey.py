@@ -173,6 +173,8 @@ def survey_arm(entry: SurveyEntry, *, duration: float = 30.0, engine: str = "aut
             row[f"ise_{kind}"] = metrics.ise
             if result.divergence is not None:
                 status.append(f"{kind} diverged")
+            elif result.degenerate:         # finished, but no evidence (sim/degenerate.py)
+                status.append(f"{kind} degenerate: {result.degenerate}")
             if kind == "ftbceso":
                 reference = result
                 t0 = scenario.metrics_window[0]

@@ -11,10 +11,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ftc_pin.exceptions import FtcPinError
+from ftc_pin.sim.degenerate import FINISHED  # noqa: F401  (re-exported)
 from ftc_pin.sim.metrics import RunMetrics, run_metrics
 from ftc_pin.sim.result import SimResult
 
-STATUSES = ("ok", "diverged", "error")
+STATUSES = ("ok", "degenerate", "diverged", "error")
 
 
 @dataclass
@@ -22,10 +23,13 @@ class RunOutcome:
     """What one run gave.
 
     Attributes:
-        status: "ok", "diverged" or "error" (the set-up failed, e.g. Remark 2).
+        status: "ok", "degenerate" (finished, but saturated, out of range or diagnosing
+            faults never injected: :mod:`ftc_pin.sim.degenerate`), "diverged" or "error"
+            (the set-up failed, e.g. Remark 2).
         metrics: :class:`~ftc_pin.sim.metrics.RunMetrics`; for a diverged run the error
             indices are inf (see :func:`~ftc_pin.sim.metrics.run_metrics`); None for "error".
-        message: one line: why the run diverged or could not start ("" for "ok").
+        message: one line: why the run is degenerate, diverged or could not start ("" for
+            "ok").
         diverged_at: time of divergence [s], or None.
         result: the time series (up to the divergence for a diverged run) when kept.
     """
@@ -72,6 +76,8 @@ def run_outcome(controller, scenario, plant=None, *, keep_result: bool = False,
     if divergence is not None:
         return RunOutcome("diverged", metrics=metrics, message=divergence.message,
                           diverged_at=divergence.t, result=kept)
+    if result.degenerate:
+        return RunOutcome("degenerate", metrics=metrics, message=result.degenerate, result=kept)
     return RunOutcome("ok", metrics=metrics, result=kept)
 
 

@@ -156,6 +156,11 @@ class SimResult:
                                                  str(d["quantity"]), str(d["message"]))
 
     @property
+    def degenerate(self) -> str:
+        """Why the finished run means nothing ("" when it does): :mod:`ftc_pin.sim.degenerate`."""
+        return str(self.metadata.get("degenerate") or "")
+
+    @property
     def diagnoses(self) -> list[dict]:
         """The fault diagnoses of the run, in time order.
 

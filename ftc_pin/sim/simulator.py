@@ -55,6 +55,7 @@ from ftc_pin.exceptions import (
 from ftc_pin.model.protocol import ArmModel
 from ftc_pin.plant.actuators import Actuators, ActuatorTable
 from ftc_pin.plant.disturbances import force_window
+from ftc_pin.sim.degenerate import degenerate_cause, joint_ranges
 from ftc_pin.sim.diagnosis import (
     DEFAULT_DIAGNOSIS,
     DiagnosisPack,
@@ -501,9 +502,13 @@ def _assemble(run: RunInputs, rec: Records, scenario: Scenario, divergence) -> S
     if not exits.all():
         logger.info("%s left the funnel on joints %s", controller.name,
                     [nm for nm, ok in zip(run.names, exits) if not ok])
-    return SimResult(arrays=arrays, robot=plant.name, controller=controller.name,
-                     joint_names=run.names, dt=run.dt, integrator=run.scheme.name,
-                     metadata=metadata)
+    result = SimResult(arrays=arrays, robot=plant.name, controller=controller.name,
+                       joint_names=run.names, dt=run.dt, integrator=run.scheme.name,
+                       metadata=metadata)
+    cause = degenerate_cause(result, scenario.faults, joint_ranges(ctrl_model))
+    if cause:        # finished, but no evidence about the controller (sim/degenerate.py)
+        metadata["degenerate"] = cause
+    return result
 
 
 def _engine_models(engine: str, plant, ctrl_model, law_type: type, dt: float):

@@ -30,7 +30,8 @@ result is never worse than the base.
 * J = B + (samples outside the funnel) for a run that leaves it, where
   B = Σ_k Σ_i max(σ1i, σ2i)² μ(t_k)² over the window bounds the ISE of any
   run that stays inside, so every funnel exit ranks behind every feasible run;
-* J = 10 B + 10⁶ for a run that diverges or cannot start.
+* J = 10 B + 10⁶ for a run that diverges or cannot start (a degenerate run, one that
+  finished, is scored as it ran: its statuses count it apart).
 
 Tuning FTBCESO retunes K10 and K20, which BC and BCESO inherit (Remark 7):
 the result is one :class:`~ftc_pin.control.gains.GainSet`. It is written as a
@@ -58,7 +59,7 @@ from ftc_pin.control.gains import GainSet
 from ftc_pin.control.registry import import_laws, law_modules, tuning_space
 from ftc_pin.control.tuning_space import TunedGain, TuningVariable
 from ftc_pin.exceptions import InvalidParameter, InvalidType, RunFailed
-from ftc_pin.sim.outcome import run_outcome
+from ftc_pin.sim.outcome import FINISHED, run_outcome
 from ftc_pin.sim.scenario import Scenario
 
 logger = logging.getLogger(__name__)
@@ -122,7 +123,7 @@ def funnel_bound(funnel: Funnel, scenario: Scenario, nv: int) -> float:
 
 def objective(outcome, bound: float) -> float:
     """J of one run (module docstring)."""
-    if outcome.status != "ok":
+    if outcome.status not in FINISHED:      # a degenerate run is scored on its metrics
         return 10.0 * bound + 1e6
     m = outcome.metrics
     if m.funnel_violation_samples > 0:
