@@ -61,15 +61,31 @@ class NoInertia(RobotDescriptionError):
 
 
 class NotSerialArm(RobotDescriptionError):
-    """The movable joints form several chains (dual arm, hand, mobile base)."""
+    """The movable joints form several chains (dual arm, hand, mobile base).
 
-    def __init__(self, source: str, leaves, joints):
-        self.source, self.leaves = source, list(leaves)
+    Attributes:
+        source: the arm's label.
+        chains: one text per candidate chain, "its joints (N joints, --ee FRAME)".
+    """
+
+    def __init__(self, source: str, chains: Sequence[str]):
+        self.source, self.chains = source, list(chains)
         super().__init__(
-            f"'{source}' is not one serial arm: its movable joints form {len(self.leaves)} chains "
-            f"(ending at {', '.join(self.leaves)}). Pass --ee FRAME to control the chain that carries "
-            "FRAME (the other joints are locked), or --lock JOINT... (--lock none controls every chain) "
-            f"(movable joints: {', '.join(joints)}).")
+            f"'{source}' is not one serial arm: its movable joints form {len(self.chains)} chains: "
+            + "; ".join(self.chains) + ". Pass --ee FRAME to control the chain from the base to "
+            "FRAME (every other joint is locked), or --lock JOINT... (--lock none controls every "
+            "chain).")
+
+
+class EndEffectorOnBase(RobotDescriptionError):
+    """``--ee`` names a frame fixed to the base: no joint moves it, so there is no chain to control."""
+
+    def __init__(self, source: str, frame: str, chains: Sequence[str]):
+        self.source, self.frame, self.chains = source, frame, list(chains)
+        super().__init__(
+            f"'{source}': --ee {frame} is fixed to the base (no joint moves it), so no chain leads "
+            "to it. Pass --ee with the frame of the chain to control: " + "; ".join(self.chains)
+            + ".")
 
 
 class UrdfNotFound(RobotDescriptionError):
@@ -147,14 +163,23 @@ class UnknownJoint(RobotDescriptionError):
 
 
 class FrameNotFound(RobotDescriptionError):
-    """The end-effector frame is not in the model."""
+    """The end-effector frame is not in the model.
 
-    def __init__(self, name: str, valid: Sequence[str]):
+    Attributes:
+        name: the frame asked for.
+        valid: the model's frames.
+        chains: one text per chain of the model, "its joints (N joints, --ee FRAME)" (may be
+            empty).
+    """
+
+    def __init__(self, name: str, valid: Sequence[str], chains: Sequence[str] = ()):
         self.name = name
         self.valid = list(valid)
+        self.chains = list(chains)
+        pick = ("Pass --ee with the frame of the chain to control: " + "; ".join(self.chains)
+                + ". ") if self.chains else ""
         super().__init__(
-            f"Frame '{name}' not found. Frames of this model: "
-            + ", ".join(self.valid)
+            f"Frame '{name}' not found. {pick}Frames of this model: " + ", ".join(self.valid)
         )
 
 

@@ -145,7 +145,9 @@ def add_lock_and_ee(parser, note: str = "") -> None:
                              "and massless joints, found by structure); '--lock none' keeps all"
                              + note)
     parser.add_argument("--ee", metavar="FRAME",
-                        help="end-effector frame (default: a tool frame)" + note)
+                        help="end-effector frame: the chain from the base to it is controlled, every "
+                             "other joint locked (default: the distal frame of the one chain)"
+                             + note)
 
 
 #: the MuJoCo plant's options of :func:`add_plant_arguments`: (dest, flag, default)

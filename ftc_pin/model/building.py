@@ -111,6 +111,39 @@ def _build_model(path: Path, text: str) -> pin.Model:
     return model
 
 
+#: Words of a frame name that says it carries geometry, not a point of the arm.
+GEOMETRY_WORDS = ("visual", "collision")
+
+
+def distal_frames(full: pin.Model, locked_ids) -> list[str]:
+    """The default end-effector candidates: body frames on the last controlled joint of each chain.
+
+    A chain's last controlled joint is an unlocked joint with no unlocked descendant;
+    its frames are the links it moves and the links fixed to them (frames carried by a
+    locked joint below it are not candidates). Ordered worst to best, so the last one
+    is the default: a frame named for geometry (``…_visuals``, ``…_collision``) first,
+    then in file order (a URDF lists a chain's links from base to tip, and a frame
+    fixed to an upstream link, which the file may list last, is never a candidate).
+
+    Args:
+        full: the model before locking.
+        locked_ids: ids of the joints to lock.
+    """
+    locked = set(locked_ids)
+    free = [j for j in range(1, full.njoints) if j not in locked]
+    inner = set()
+    for j in free:
+        p = full.parents[j]
+        while p != 0:
+            inner.add(p)
+            p = full.parents[p]
+    leaves = {j for j in free if j not in inner}
+    kinds = (pin.FrameType.BODY, pin.FrameType.OP_FRAME)
+    ranked = [(not any(w in f.name.lower() for w in GEOMETRY_WORDS), i, f.name)
+              for i, f in enumerate(full.frames) if f.type in kinds and f.parentJoint in leaves]
+    return [name for *_, name in sorted(ranked)]
+
+
 def lock_joints(full: pin.Model, visual: pin.GeometryModel | None, locked: list[str],
                  home: np.ndarray | None, label: str):
     """Remove ``locked`` joints (held at neutral); return model, visual, home, EE candidates."""
@@ -119,10 +152,7 @@ def lock_joints(full: pin.Model, visual: pin.GeometryModel | None, locked: list[
         if name not in movable:
             raise UnknownJoint(name, movable)
     locked_ids = [full.getJointId(name) for name in locked]
-    # Default end-effector candidates: body frames not carried by a locked joint.
-    candidates = [f.name for f in full.frames
-                  if f.type == pin.FrameType.BODY and f.parentJoint not in locked_ids
-                  and f.parentJoint != 0]
+    candidates = distal_frames(full, locked_ids)
     if home is not None:
         home = check_vector("home", home, full.nq)
     if not locked_ids:

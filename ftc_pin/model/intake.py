@@ -37,11 +37,31 @@ keeps every joint), by structure, never by a table of robot names:
 
 With the default rules, what remains must be one serial chain. Several
 chains (a dual-arm torso, a hand) are refused with
-:class:`~ftc_pin.model.urdf_checks.NotSerialArm`, unless ``ee`` names a
-frame: then the joints off the path from the base to that frame are locked,
-and stated. With ``lock`` given, the user has chosen the joints: every
-remaining chain is tracked in joint space, the end-effector force acts on
-the default (or ``ee``) frame.
+:class:`~ftc_pin.model.urdf_checks.NotSerialArm`, in one line that lists each
+candidate chain with its joints and the ``--ee`` frame that picks it
+(``torso_yaw..l_elbow, l_wrist (5 joints, --ee left_hand)``); the candidates
+are the chains left by the rules without rule 3, so an arm light enough to
+be called a terminal branch is still offered.
+
+**``ee`` names the chain** (without ``lock``): the controlled joints are the
+movable joints on the path from the base to the frame's joint, less those a
+physical rule locks (1, 5, 6: mimic, no mass, no range); rules 2–4, guesses of
+which joints are a gripper or a branch, do not run, and every other joint is
+locked as "not on the chain to --ee FRAME". One intake line says which joints
+are controlled. A frame on the fixed base (no joint moves it) is refused with
+:class:`~ftc_pin.exceptions.EndEffectorOnBase`, an unknown one with
+:class:`~ftc_pin.exceptions.FrameNotFound`; both list the chains. With ``lock``
+given, the user has chosen the joints: every remaining chain is tracked in
+joint space, the end-effector force acts on the default (or ``ee``) frame.
+
+**Default end-effector**: the distal frame of the controlled chain, a body
+frame moved by the chain's last controlled joint (never a frame on an
+upstream link, nor one carried by a locked joint below it): one named like a
+tool (tcp, tool0, end_effector, eef, ee_link) if there is one, else the last
+in file order, a frame named for geometry (``…_visuals``, ``…_collision``) only
+when there is no other (:func:`~ftc_pin.model.building.distal_frames`,
+:func:`~ftc_pin.model.robot_model.choose_end_effector`). One intake line
+says which frame, why and the joint that moves it.
 
 **Missing effort limits** (zero, absent or not finite in the URDF) are
 estimated from the arm's own dynamics, over 128 sampled configurations within
@@ -80,11 +100,13 @@ import re
 import numpy as np
 import pinocchio as pin
 
-from ftc_pin.exceptions import JointWithoutRange, UnknownJoint
+from ftc_pin.exceptions import EndEffectorOnBase, FrameNotFound, JointWithoutRange, UnknownJoint
+from ftc_pin.model.building import distal_frames
 from ftc_pin.model.intake_report import IntakeReport
 from ftc_pin.model.robot_model import (
     RobotModel,
     build_from_text,
+    choose_end_effector,
     example_package_dirs,
     frame_id,
     load_example,
@@ -136,8 +158,12 @@ def _axis_inertia(model: pin.Model, samples: np.ndarray) -> np.ndarray:
     return np.max([np.diag(pin.crba(model, data, q)) for q in samples], axis=0)
 
 
-def _default_locks(full: pin.Model, text, samples) -> list[tuple[str, str]]:
-    """The structural rules 1–5 of the module docstring on the full model."""
+def _default_locks(full: pin.Model, text, samples, guess: bool = True) -> list[tuple[str, str]]:
+    """The structural rules 1–5 of the module docstring on the full model.
+
+    ``guess=False`` leaves out rules 2–4, the guesses of which joints are a gripper or a
+    branch (with ``--ee`` the user said which chain to control); mimic and no mass still lock.
+    """
     mass, kids = _subtree(full)
     names = list(full.names)
     total = mass[0]
@@ -162,11 +188,11 @@ def _default_locks(full: pin.Model, text, samples) -> list[tuple[str, str]]:
         return full.joints[j].shortname() in _PRISMATIC
 
     for j in range(1, full.njoints):
-        if prismatic(j) and any(not prismatic(a) for a in ancestors(j)) and \
+        if guess and prismatic(j) and any(not prismatic(a) for a in ancestors(j)) and \
                 all(prismatic(d) for d in descendants(j)):
             locks.setdefault(names[j], "gripper: prismatic joint after the last revolute one")
     for node in range(full.njoints):
-        if len(kids[node]) < 2:
+        if len(kids[node]) < 2 or not guess:
             continue
         for k in kids[node]:
             branch = [k, *descendants(k)]
@@ -185,7 +211,8 @@ def _default_locks(full: pin.Model, text, samples) -> list[tuple[str, str]]:
         return any(w in label for w in _TOOL_WORDS)
 
     for j in range(1, full.njoints):
-        if not kids[j] and toolish(j) and not (full.parents[j] and toolish(full.parents[j])):
+        if guess and not kids[j] and toolish(j) and \
+                not (full.parents[j] and toolish(full.parents[j])):
             locks.setdefault(names[j], "gripper: the last joint of its chain, the first named "
                              "like a tool")
     axis = _axis_inertia(full, samples)
@@ -266,9 +293,97 @@ def _chains(full: pin.Model, locked: set[str]) -> list[int]:
     return [j for j in free if j not in has_child]
 
 
-def _leaf_label(full: pin.Model, j: int) -> str:
-    bodies = [f.name for f in full.frames if f.parentJoint == j and f.type == pin.FrameType.BODY]
-    return bodies[-1] if bodies else full.names[j]
+def _path(full: pin.Model, joint: int) -> list[int]:
+    """The joints from the base to ``joint`` (included), base first."""
+    out = []
+    while joint != 0:
+        out.append(joint)
+        joint = full.parents[joint]
+    return out[::-1]
+
+
+def _runs(full: pin.Model, ids: list[int]) -> str:
+    """Joint names of ``ids`` (base first), runs of consecutive joints written ``first..last``."""
+    groups: list[list[int]] = []
+    for j in ids:
+        if groups and j == groups[-1][-1] + 1:
+            groups[-1].append(j)
+        else:
+            groups.append([j])
+    return ", ".join(full.names[g[0]] if len(g) == 1 else
+                     f"{full.names[g[0]]}, {full.names[g[1]]}" if len(g) == 2 else
+                     f"{full.names[g[0]]}..{full.names[g[-1]]}" for g in groups)
+
+
+def _chain_texts(full: pin.Model, locked: set[str]) -> list[str]:
+    """One text per chain of the joints not in ``locked``: "joints (N joints, --ee FRAME)".
+
+    FRAME is the chain's default end-effector (its distal frame, :func:`choose_end_effector`).
+    """
+    out = []
+    for leaf in _chains(full, locked):
+        ids = [j for j in _path(full, leaf) if full.names[j] not in locked]
+        off = [j for j in range(1, full.njoints) if j not in ids]
+        frame = choose_end_effector(full, distal_frames(full, off))[0]
+        out.append(f"{_runs(full, ids)} ({len(ids)} joint{'s' if len(ids) != 1 else ''}, "
+                   f"--ee {frame})")
+    return out
+
+
+def _candidate_chains(full: pin.Model, locks, user_lock) -> list[str]:
+    """The chains a refusal lists, one text each (:func:`_chain_texts`).
+
+    Those left by the user's ``--lock``, else by the default locks without the
+    terminal-branch rule (an arm that rule locked is a chain ``--ee`` can pick).
+    """
+    if user_lock is not None:
+        return _chain_texts(full, set(user_lock))
+    return _chain_texts(full, {n for n, why in locks if not why.startswith("terminal branch")})
+
+
+def _decide_locks(full: pin.Model, text, samples, label: str, lock, ee: str | None):
+    """(locks [(joint, reason)], notices) by the lock rules of the module docstring.
+
+    Raises:
+        UnknownJoint, NoInertia, JointWithoutRange, NotSerialArm, FrameNotFound,
+        EndEffectorOnBase.
+    """
+    movable = list(full.names[1:])
+    user_lock = None if lock is None else [x for x in lock if x.lower() != "none"]
+    no_range = _no_range_joints(full, label, user_lock)
+    path: list[str] = []
+    if ee is not None and user_lock is None and full.existFrame(ee):
+        path = [full.names[j] for j in _path(full, full.frames[frame_id(full, ee)].parentJoint)]
+    if user_lock is None:
+        locks = _default_locks(full, text, samples, guess=not path)
+        locks += [(name, "no range (lower = upper = 0 in the URDF): a fixed joint")
+                  for name in no_range if name not in dict(locks)]
+    else:
+        for name in user_lock:
+            if name not in movable:
+                raise UnknownJoint(name, movable)
+        keep = [m for m in _massless(full, samples) if m not in user_lock]
+        if keep:
+            raise NoInertia(label, [*keep, "(links without <inertial>: "
+                                    + ", ".join(text.no_inertial) + ")"])
+        locks = [(name, "--lock") for name in user_lock]
+    if ee is not None and not full.existFrame(ee):
+        raise FrameNotFound(ee, [f.name for f in full.frames],
+                            _candidate_chains(full, locks, user_lock))
+    if user_lock is not None:
+        return locks, []
+    locked = {name for name, _ in locks}
+    if ee is None:
+        if len(_chains(full, locked)) > 1:
+            raise NotSerialArm(label, _candidate_chains(full, locks, user_lock))
+        return locks, []
+    if not path:
+        raise EndEffectorOnBase(label, ee, _candidate_chains(full, locks, user_lock))
+    locks += [(name, f"not on the chain to --ee {ee}") for name in movable
+              if name not in locked and name not in path]
+    ids = [full.getJointId(n) for n in path if n not in locked]
+    return locks, [f"controlled: {_runs(full, ids)} ({len(ids)} joints: the chain from the base "
+                   f"to --ee {ee})"]
 
 
 def estimate_effort_limits(robot: RobotModel, samples: int = 128,
@@ -414,13 +529,14 @@ def load_arm(urdf=None, robot: str | None = None, *, lock=None, ee: str | None =
         urdf: a URDF path (exclusive with ``robot``).
         robot: an example-robot-data name.
         lock: joints to lock instead of the default rules; ``[]`` or ``["none"]`` keeps all.
-        ee: end-effector frame (also selects the chain of a multi-chain robot).
+        ee: end-effector frame; without ``lock``, the chain from the base to it is the one
+            controlled (every other joint locked).
         load_visuals: build the visual geometry (snapshots).
         effort_limit: u_m for every joint, overriding the URDF and the estimate [N·m].
 
     Raises:
         UrdfNotFound, MalformedUrdf, FloatingBase, PhysicallyInvalid, NoInertia,
-        NotSerialArm, UnknownRobot, UnknownJoint, FrameNotFound.
+        NotSerialArm, UnknownRobot, UnknownJoint, FrameNotFound, EndEffectorOnBase.
     """
     notices = []
     if robot is not None:
@@ -442,48 +558,22 @@ def load_arm(urdf=None, robot: str | None = None, *, lock=None, ee: str | None =
         package_dirs = urdf_package_dirs(path)
         full, visual = build_from_text(text, label, package_dirs, load_visuals)
     notices.extend(text.warnings)
-    movable = list(full.names[1:])
     samples = sample_configurations(full, 32, seed=0)
-    massless = _massless(full, samples)
-    if full.nv and len(massless) == len(movable):
-        raise NoInertia(label, text.no_inertial or movable)
-    user_lock = None if lock is None else [x for x in lock if x.lower() != "none"]
-    no_range = _no_range_joints(full, label, user_lock)
-    if user_lock is None:
-        locks = _default_locks(full, text, samples)
-        locks += [(name, "no range (lower = upper = 0 in the URDF): a fixed joint")
-                  for name in no_range if name not in dict(locks)]
-    else:
-        for name in user_lock:
-            if name not in movable:
-                raise UnknownJoint(name, movable)
-        keep = [m for m in massless if m not in user_lock]
-        if keep:
-            raise NoInertia(label, [*keep, "(links without <inertial>: "
-                                    + ", ".join(text.no_inertial) + ")"])
-        locks = [(name, "--lock") for name in user_lock]
-    locked = {name for name, _ in locks}
-    leaves = _chains(full, locked)
-    if len(leaves) > 1 and user_lock is None:
-        if ee is None:
-            raise NotSerialArm(label, [_leaf_label(full, j) for j in leaves],
-                               [n for n in movable if n not in locked])
-        fid = frame_id(full, ee)
-        path_joints, j = set(), full.frames[fid].parentJoint
-        while j != 0:
-            path_joints.add(full.names[j])
-            j = full.parents[j]
-        for name in movable:
-            if name not in locked and name not in path_joints:
-                locks.append((name, f"not on the chain to --ee {ee}"))
-                locked.add(name)
+    if full.nv and len(_massless(full, samples)) == full.njoints - 1:
+        raise NoInertia(label, text.no_inertial or list(full.names[1:]))
+    locks, lock_notices = _decide_locks(full, text, samples, label, lock, ee)
+    notices.extend(lock_notices)
     lock_names = [name for name, _ in locks]
-    notices.extend(_kept_mimic_notices(text.mimic, set(lock_names), movable))
+    notices.extend(_kept_mimic_notices(text.mimic, set(lock_names), list(full.names[1:])))
     model, visual, home, candidates = lock_joints(full, visual, lock_names, srdf_home, label)
     # Decide first, on a probe of the reduced model (the home and effort rules need its
     # kinematics); then build the arm once with every decision (it is never changed after).
     probe = RobotModel(model, name=label, end_effector=ee, home=home,
                        default_end_effector_candidates=candidates)
+    why = "--ee" if ee is not None else choose_end_effector(model, candidates)[1]
+    mover = model.frames[probe.ee_frame_id].parentJoint
+    notices.append(f"end-effector: {probe.end_effector} ({why}; " + (
+        f"moved by {model.names[mover]})" if mover else "fixed to the base: no joint moves it)"))
     home_source = "srdf"
     if home is None:
         home, home_source = choose_home(probe)

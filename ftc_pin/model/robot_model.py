@@ -42,6 +42,7 @@ from ftc_pin.exceptions import (
 )
 from ftc_pin.model.building import (
     FLOATING_JOINTS,
+    GEOMETRY_WORDS,
     build_from_text,
     check_vector,
     lock_joints,
@@ -199,8 +200,8 @@ class RobotModel:
             locked_joints: joint names held at their neutral value (removed from
                 the model; e.g. gripper fingers).
             end_effector: frame name; default: a body frame whose name looks like
-                a tool frame (tcp, tool0, end_effector, eef, ee_link), else the last
-                body frame that is not carried by a locked joint.
+                a tool frame (tcp, tool0, end_effector, eef, ee_link) on the last
+                controlled joint, else that joint's last body frame (:func:`choose_end_effector`).
             name: label; default: the file's stem, or its ``<robot name>`` when the stem is
                 generic (``model.urdf``: :func:`~ftc_pin.model.urdf_checks.arm_label`).
             home: reference configuration of the *full* model, shape (nq_full,).
@@ -280,23 +281,8 @@ class RobotModel:
                           intake=self.intake)
 
     def _default_end_effector(self, candidates: Sequence[str] | None) -> str:
-        """A tool-like body frame (tcp, tool0, end_effector, eef, ee_link), else the last body.
-
-        Candidates are body frames not carried by a locked joint, in URDF order.
-        """
-        names = [f.name for f in self.model.frames]
-        if candidates:
-            present = [c for c in candidates if c in names]
-            for pattern in _TOOL_FRAME_PATTERNS:
-                hits = [c for c in present if pattern in c.lower()]
-                if hits:
-                    return hits[-1]
-            if present:
-                return present[-1]
-        bodies = [f.name for f in self.model.frames if f.type == pin.FrameType.BODY]
-        if not bodies:
-            raise FrameNotFound("<default end-effector>", names)
-        return bodies[-1]
+        """The default end-effector frame: :func:`choose_end_effector` of ``candidates``."""
+        return choose_end_effector(self.model, candidates)[0]
 
     # --------------------------------------------------------------- properties
 
@@ -483,6 +469,33 @@ class RobotModel:
     def __repr__(self) -> str:
         return (f"RobotModel(name={self.name!r}, nq={self.nq}, nv={self.nv}, "
                 f"end_effector={self.end_effector!r})")
+
+
+def choose_end_effector(model: pin.Model, candidates: Sequence[str] | None) -> tuple[str, str]:
+    """(frame, why) of the default end-effector among ``candidates``.
+
+    ``candidates`` are the distal frames of the controlled chain, ordered worst to
+    best (:func:`~ftc_pin.model.building.distal_frames`): a frame named like a tool
+    (tcp, tool0, end_effector, eef, ee_link, in that order of preference) wins, else
+    the last one (the farthest link; a frame named for geometry only when there is no
+    other). Without candidates, the last body frame of ``model``.
+
+    Raises:
+        FrameNotFound: ``model`` has no body frame.
+    """
+    names = [f.name for f in model.frames]
+    present = [c for c in candidates or () if c in names]
+    clean = [c for c in present if not any(w in c.lower() for w in GEOMETRY_WORDS)]
+    for pattern in _TOOL_FRAME_PATTERNS:
+        hits = [c for c in clean if pattern in c.lower()]
+        if hits:
+            return hits[-1], "distal frame of the chain, named like a tool"
+    if present:
+        return present[-1], "distal frame of the chain"
+    bodies = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
+    if not bodies:
+        raise FrameNotFound("<default end-effector>", names)
+    return bodies[-1], "the last body frame"
 
 
 def load_example(name: str):
