@@ -358,10 +358,18 @@ class ControllerFailed(RunFailed):
     joint = ""
     quantity = "the controller's law"
 
-    def __init__(self, law: str, time: float, problem: str, controller: str = ""):
+    def __init__(self, law: str, time: float, problem: str, controller: str = "",
+                 when: str = ""):
         self.law, self.time, self.problem, self.controller = law, float(time), problem, controller
+        self.when = when or f"at t = {self.time:.6g} s"
         who = f"the {controller} controller's law {law}" if controller else f"the law {law}"
-        super().__init__(f"{who} {problem} at t = {self.time:.6g} s; fix the law and run again.")
+        super().__init__(f"{who} {problem} {self.when}; fix the law and run again.")
+
+    def with_controller(self, name: str) -> "ControllerFailed":
+        """This failure naming the controller ``name`` (itself when it names one already)."""
+        if self.controller:
+            return self
+        return ControllerFailed(self.law, self.time, self.problem, name, self.when)
 
 
 class RenderError(FtcPinError):
@@ -413,3 +421,8 @@ class JointWithoutRange(RobotDescriptionError):
         super().__init__(
             f"'{source}': joint '{joint}' has lower = upper = {position:g} (no range: it cannot "
             f"move, yet it would be controlled). {fix}")
+
+
+def one_line(exc: BaseException) -> str:
+    """``Type: message`` of ``exc`` on one line (for a line that names a foreign error)."""
+    return " ".join(f"{type(exc).__name__}: {exc}".split())

@@ -10,6 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 import pytest
+from numba import njit
 
 from ftc_pin import PAPER_GAINS, paper_scenario, simulate
 from ftc_pin.campaign import Campaign, read_table
@@ -179,3 +180,37 @@ def test_a_campaign_row_names_the_failed_law_and_keeps_the_others(tmp_path):
     assert all("broken_c controller's law law (broken_law.py:11) raised RuntimeError" in r["error"]
                for r in broken), [r["error"] for r in broken]
     assert all(r["status"] == "ok" for r in rows if r["controller"] == "bc")
+
+
+class CompiledRaisingParams(NamedTuple):
+    kp: np.ndarray
+
+
+@njit(cache=True)
+def compiled_raising_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev,
+                         out):
+    if t >= FAIL_AT:
+        raise ValueError("compiled law broke")
+    for i in range(e1.shape[0]):
+        out[0, i] = G[i] - p.kp[i] * e1[i] - 40.0 * (v[i] - xd_dot[i])
+        out[1, i] = e1[i]
+
+
+register_kernel(CompiledRaisingParams, compiled_raising_law)
+
+
+@pytest.mark.slow
+def test_a_compiled_law_that_raises_is_named_not_a_traceback(two_link_urdf_model):
+    """numba's exception carries no step: the line names the law, the span and the way to it."""
+    controller = _controller(two_link_urdf_model, "compiled_raising", CompiledRaisingParams)
+    scenario = paper_scenario(duration=0.2)
+    law = (r"the compiled_raising controller's law compiled_raising_law "
+           r"\(test_misbehaving_law.py:\d+\) raised ValueError: compiled law broke ")
+    with pytest.raises(ControllerFailed, match=law + r"in the compiled engine, at a step from "
+                                                     r"t = 0 to 0.2 s \(engine='python' names"):
+        simulate(controller, scenario, engine="compiled")
+    stepper = ControllerStepper(controller, scenario)
+    q, v = scenario.initial_state(two_link_urdf_model)
+    with pytest.raises(ControllerFailed, match=law + r"at t = 0.05 s; fix the law"):
+        for k in range(100):
+            stepper.step(k * scenario.dt, q, v)

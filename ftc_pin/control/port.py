@@ -67,7 +67,13 @@ from ftc_pin._numba import njit
 from ftc_pin.control.funnel import Funnel, FunnelKernel
 from ftc_pin.control.observer import ExtendedStateObserver, ObserverGains
 from ftc_pin.control.recovery import DEFAULT_RECOVERY, Recovery
-from ftc_pin.exceptions import ControllerFailed, FtcPinError, InvalidParameter, InvalidType
+from ftc_pin.exceptions import (
+    ControllerFailed,
+    FtcPinError,
+    InvalidParameter,
+    InvalidType,
+    one_line,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -152,20 +158,23 @@ def apply_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_pr
     """
     out.fill(np.nan)
     kernel = kernel_for(p)
-    start = time.perf_counter()
+    timed = not isinstance(kernel, Dispatcher)      # a compiled law is not timed
+    start = time.perf_counter() if timed else 0.0
     try:
         kernel(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out)
     except FtcPinError:
         raise
     except Exception as exc:  # noqa: BLE001 - the user's law: its error, named, in one line
-        raise ControllerFailed(_where(kernel, exc), t, "raised " + _one_line(exc)) from exc
+        raise ControllerFailed(law_where(kernel, exc), t, "raised " + one_line(exc)) from exc
+    if not timed or t <= 0.0:
+        return
     took = time.perf_counter() - start
-    if took > LAW_STEP_LIMIT and t > 0.0 and not isinstance(kernel, Dispatcher):
-        raise ControllerFailed(_where(kernel, None), t, f"took {took:.3g} s for one step (the "
+    if took > LAW_STEP_LIMIT:
+        raise ControllerFailed(law_where(kernel, None), t, f"took {took:.3g} s for one step (the "
                                f"limit of a plain-Python law is {LAW_STEP_LIMIT:g} s)")
 
 
-def _where(kernel, exc: BaseException | None) -> str:
+def law_where(kernel, exc: BaseException | None) -> str:
     """The kernel's name, and the file:line of the innermost frame of ``exc`` in its module."""
     name = getattr(kernel, "__qualname__", repr(kernel))
     code = getattr(kernel, "__code__", None)
@@ -178,10 +187,6 @@ def _where(kernel, exc: BaseException | None) -> str:
             line = tb.tb_lineno
         tb = tb.tb_next
     return f"{name} ({os.path.basename(code.co_filename)}:{line})"
-
-
-def _one_line(exc: BaseException) -> str:
-    return " ".join(f"{type(exc).__name__}: {exc}".split())
 
 
 @overload(apply_law)

@@ -129,8 +129,7 @@ def controller_summary(result, scenario: Scenario) -> dict:
     entry = {"status": status,
              "diverged_at": None if d is None else d.t,
              "cause": d.message if d is not None else (result.degenerate or None),
-             # a law that raised or stalled (ControllerFailed) or a non-finite state
-             "stopped_by": None if d is None else ("law" if not d.joint else "divergence"),
+             "stopped_by": None if d is None else d.stopped_by,
              "funnel_resets": len(result.metadata.get("funnel_resets", [])),
              "observer_resets": len(result.metadata.get("observer_resets", [])),
              "lost_joints": [] if d is not None else lost_joints(result),

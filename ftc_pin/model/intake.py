@@ -113,6 +113,7 @@ from ftc_pin.model.robot_model import (
     lock_joints,
     urdf_package_dirs,
 )
+from ftc_pin.model.units import PRISMATIC_KINDS
 from ftc_pin.model.urdf_checks import NoInertia, NotSerialArm, arm_label, read_urdf
 
 logger = logging.getLogger(__name__)
@@ -121,9 +122,6 @@ logger = logging.getLogger(__name__)
 EFFORT_ACCELERATION = 50.0
 EFFORT_GRAVITY_MARGIN = 2.0
 _TOOL_WORDS = ("gripper", "finger", "jaw", "claw")
-_PRISMATIC = ("JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned")
-
-
 def _subtree(model: pin.Model):
     """(subtree mass per joint, children per joint) of a Pinocchio model."""
     n = model.njoints
@@ -185,7 +183,7 @@ def _default_locks(full: pin.Model, text, samples, guess: bool = True) -> list[t
             yield from descendants(k)
 
     def prismatic(j):
-        return full.joints[j].shortname() in _PRISMATIC
+        return full.joints[j].shortname() in PRISMATIC_KINDS
 
     for j in range(1, full.njoints):
         if guess and prismatic(j) and any(not prismatic(a) for a in ancestors(j)) and \

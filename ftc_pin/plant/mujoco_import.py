@@ -56,6 +56,7 @@ import pinocchio as pin
 
 from ftc_pin.exceptions import MujocoImportError
 from ftc_pin.model.robot_model import RobotModel, frame_id
+from ftc_pin.model.units import PRISMATIC_KINDS
 from ftc_pin.model.urdf_checks import parse_urdf_xml
 
 logger = logging.getLogger(__name__)
@@ -66,8 +67,6 @@ INERTIA_FLOOR = 1e-12
 PAYLOAD_LINK = "ftc_pin_payload"
 #: MuJoCo's mjMINVAL: its smallest accepted mass and inertia of a moving body
 _MJ_MINVAL = 1e-15
-#: Pinocchio's prismatic joints along an axis of their frame (the others say "Prismatic")
-_PRISMATIC_AXES = ("JointModelPX", "JointModelPY", "JointModelPZ")
 #: how far below C, relative to the largest principal moment, A + B counts as equal to it
 _TRIANGLE_RTOL = 1e-9
 #: C is lowered to (A + B)(1 - this) there: far above MuJoCo's round-off, far below the check's
@@ -446,7 +445,7 @@ def joint_map(robot: RobotModel, model) -> JointMap:
             raise MujocoImportError(robot.name, f"joint '{name}' is {what} in MuJoCo's import "
                                     "(lock it, or use the Pinocchio plant)")
         kind = model.jnt_type[jid]
-        prismatic = "Prismatic" in joint.shortname() or joint.shortname() in _PRISMATIC_AXES
+        prismatic = joint.shortname() in PRISMATIC_KINDS
         expected = mujoco.mjtJoint.mjJNT_SLIDE if prismatic else mujoco.mjtJoint.mjJNT_HINGE
         if kind != expected:
             raise MujocoImportError(robot.name, f"joint '{name}' is a {joint.shortname()} in "

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ftc_pin.exceptions import FtcPinError
+from ftc_pin.exceptions import FtcPinError, one_line  # noqa: F401  (re-exported)
 from ftc_pin.sim.degenerate import FINISHED  # noqa: F401  (re-exported)
 from ftc_pin.sim.metrics import RunMetrics, run_metrics
 from ftc_pin.sim.result import SimResult
@@ -86,6 +86,3 @@ def failed_outcome(exc: BaseException) -> RunOutcome:
     return RunOutcome("error", message=one_line(exc))
 
 
-def one_line(exc: BaseException) -> str:
-    """``Type: message`` on one line."""
-    return " ".join(f"{type(exc).__name__}: {exc}".split())

@@ -101,12 +101,15 @@ class Divergence:
         joint: the joint it appeared on.
         quantity: what was not finite (e.g. "joint velocity v").
         message: the one-line explanation (that of :class:`~ftc_pin.exceptions.SimulationDiverged`).
+        stopped_by: "divergence" (a non-finite or too fast state) or "law" (the law raised or
+            stalled: :class:`~ftc_pin.exceptions.ControllerFailed`).
     """
 
     t: float
     joint: str
     quantity: str
     message: str
+    stopped_by: str = "divergence"
 
 
 @dataclass
@@ -153,7 +156,8 @@ class SimResult:
         """How the run diverged, or None for a run that finished (see ``simulate(on_divergence=)``)."""
         d = self.metadata.get("divergence")
         return None if d is None else Divergence(float(d["t"]), str(d["joint"]),
-                                                 str(d["quantity"]), str(d["message"]))
+                                                 str(d["quantity"]), str(d["message"]),
+                                                 str(d.get("stopped_by", "divergence")))
 
     @property
     def degenerate(self) -> str:

@@ -42,15 +42,17 @@ from typing import Callable, cast
 import numpy as np
 
 from ftc_pin.control.funnel import FUNNEL_EXIT, FUNNEL_RESTORED
-from ftc_pin.control.port import Controller, is_compiled
+from ftc_pin.control.port import Controller, is_compiled, kernel_for, law_where
 from ftc_pin.control.recovery import check_accommodation
 from ftc_pin.control.reference import check_samples
 from ftc_pin.exceptions import (
     ControllerFailed,
+    FtcPinError,
     InvalidParameter,
     InvalidType,
     NativeKernelUnavailable,
     SimulationDiverged,
+    one_line,
 )
 from ftc_pin.model.protocol import ArmModel
 from ftc_pin.plant.actuators import Actuators, ActuatorTable
@@ -242,7 +244,8 @@ def simulate(controller: Controller, scenario: Scenario, plant=None, *,
     try:
         _run_loop(models, run, rec, progress)
     except (ControllerFailed, SimulationDiverged) as exc:
-        divergence = _named(exc, controller.name)
+        divergence = (exc.with_controller(controller.name) if isinstance(exc, ControllerFailed)
+                      else exc)
         if on_divergence == "raise" or rec.done < 0:
             if divergence is exc:
                 raise
@@ -250,13 +253,6 @@ def simulate(controller: Controller, scenario: Scenario, plant=None, *,
         rec.truncate(rec.done + 1)      # rows 0..done are complete: the result stops there
         logger.info("%s stopped at t = %.4g s: %s", controller.name, divergence.time, divergence)
     return _assemble(run, rec, scenario, divergence)
-
-
-def _named(exc, name: str):
-    """A law's failure with the controller's name in it (a divergence as it is)."""
-    if isinstance(exc, ControllerFailed) and not exc.controller:
-        return ControllerFailed(exc.law, exc.time, exc.problem, name)
-    return exc
 
 
 #: the plants :func:`simulate` builds by name
@@ -431,11 +427,27 @@ def _run_loop(models, run: RunInputs, rec: Records, progress) -> None:
         except ControllerFailed as exc:     # the law raised at a step of this chunk
             rec.done = _rows_before(run.times, exc.time)
             raise
+        except FtcPinError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - a compiled law raised; numba names no step
+            raise _compiled_law_failed(run, exc, run.times[k0], run.times[k1 - 1]) from exc
         rec.done = k if status == OK else rec.done
         if status != OK:
             _fail(run, rec, k, status, y_next)
         if progress is not None:
             progress((k1 - 1) / n if n else 1.0)
+
+
+def _compiled_law_failed(run: RunInputs, exc: Exception, t0: float, t1: float):
+    """The failure of a compiled law that raised at a step between t0 and t1 [s].
+
+    A numba kernel's exception carries no step, so the line gives the chunk's times and the
+    Python engine (the same arithmetic, bit for bit) as the way to the exact step.
+    """
+    law = law_where(kernel_for(run.controller.law_params), exc)
+    return ControllerFailed(law, t0, "raised " + one_line(exc), run.controller.name,
+                            when=f"in the compiled engine, at a step from t = {t0:.6g} to "
+                                 f"{t1:.6g} s (engine='python' names the step)")
 
 
 def _rows_before(times, t: float) -> int:
@@ -497,7 +509,9 @@ def _assemble(run: RunInputs, rec: Records, scenario: Scenario, divergence) -> S
     }
     if divergence is not None:
         metadata["divergence"] = {"t": divergence.time, "joint": divergence.joint,
-                                  "quantity": divergence.quantity, "message": str(divergence)}
+                                  "quantity": divergence.quantity, "message": str(divergence),
+                                  "stopped_by": ("law" if isinstance(divergence, ControllerFailed)
+                                                 else "divergence")}
     exits = cast(np.ndarray, rec.inside.all(axis=0))   # per joint (nv,)
     if not exits.all():
         logger.info("%s left the funnel on joints %s", controller.name,

@@ -40,9 +40,17 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ftc_pin.control.port import Controller, compiled_kernel, is_compiled
+from ftc_pin.control.port import Controller, compiled_kernel, is_compiled, kernel_for, law_where
 from ftc_pin.control.recovery import check_accommodation
-from ftc_pin.exceptions import InvalidParameter, InvalidState, InvalidType, SimulationDiverged
+from ftc_pin.exceptions import (
+    ControllerFailed,
+    FtcPinError,
+    InvalidParameter,
+    InvalidState,
+    InvalidType,
+    SimulationDiverged,
+    one_line,
+)
 from ftc_pin.sim.diagnosis import (
     DEFAULT_DIAGNOSIS,
     HEALTHY,
@@ -176,20 +184,19 @@ class ControllerStepper:
 
     def _index(self, t: float) -> int:
         """The step index k of a call at ``t`` = k·dt, checked against the last call's."""
-        not_a_number = isinstance(t, (bool, str, bytes))
-        if not not_a_number:
-            try:
-                float(t)
-            except (TypeError, ValueError):
-                not_a_number = True
-        if not_a_number:
+        try:
+            tf = None if isinstance(t, (bool, str, bytes)) else float(t)
+        except (TypeError, ValueError):
+            tf = None
+        if tf is None:
             raise InvalidType(f"step(t={t!r}): the time must be a number of seconds, k·dt "
                               f"(dt = {self.dt} s).")
-        if not math.isfinite(float(t)):
+        if not math.isfinite(tf):
             raise InvalidState(f"step(t={t!r}): the time must be finite, k·dt (dt = {self.dt} s); "
                                "check the loop's clock.")
-        k = int(round(float(t) / self.dt))
-        if abs(k * self.dt - float(t)) > 1e-9 * max(1.0, abs(t)):
+        steps = tf / self.dt
+        k = int(round(steps)) if math.isfinite(steps) else -1     # 1e308 / dt overflows
+        if math.isfinite(steps) and abs(k * self.dt - tf) > 1e-9 * max(1.0, abs(tf)):
             raise InvalidParameter(f"step(t={t!r}): call at t = k·dt (dt = {self.dt} s).")
         if not 0 <= k < len(self._reference.times):
             raise InvalidParameter(f"step(t={t!r}) is beyond the scenario's reference "
@@ -262,13 +269,16 @@ class ControllerStepper:
         args = (self._model, self._dims, self._law, self._switches, self._observer, self._env,
                 self._funnel, self._rk, self._diag, k, float(ref.times[k]), self.dt, ref.q[k],
                 ref.v[k], ref.a[k], y, self._y_next, self._u, self._saturated, self._diag_out)
-        if self._entry is None:
-            status, events, reset = self._run(*args)
-            overloads = getattr(self._run, "overloads", None)
-            if overloads:    # numba: call the compiled overload itself, no type dispatch
-                self._entry = next(iter(overloads.values())).entry_point
-        else:
-            status, events, reset = self._entry(*args)
+        try:
+            status, events, reset = self._tick(args)
+        except ControllerFailed as exc:
+            raise exc.with_controller(self.controller.name) from exc.__cause__
+        except FtcPinError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - a compiled law raised: named, in one line
+            law = law_where(kernel_for(self.controller.law_params), exc)
+            raise ControllerFailed(law, float(t), "raised " + one_line(exc),
+                                   self.controller.name) from exc
         self._last = k                    # the ESO, the funnel and the law have advanced
         self.funnel_events |= int(events)
         self.observer_resets += int(bool(reset))
@@ -282,6 +292,16 @@ class ControllerStepper:
                                      {"q": np.array2string(q, precision=4),
                                       "v": np.array2string(v, precision=4)})
         return self._u.copy()
+
+    def _tick(self, args):
+        """One control tick of the skeleton: (status, funnel events, observer reset)."""
+        if self._entry is not None:
+            return self._entry(*args)
+        result = self._run(*args)
+        overloads = getattr(self._run, "overloads", None)
+        if overloads:    # numba: call the compiled overload itself, no type dispatch
+            self._entry = next(iter(overloads.values())).entry_point
+        return result
 
     @property
     def observer_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -172,14 +172,22 @@ register_kernel(PDGPIDParams, pdg_pid_law)
 
 def ctc_pid_gains(model, rule) -> PIDGains:
     """Kp = (1+2ζ)ωn², Kd = (1+2ζ)ωn, Ki = ωn³ of ``rule``; limits u_m (module docstring)."""
-    r = tune(model, rule)
-    kp, kd, ki = pid_rule(r.omega_n, r.zeta)
-    return PIDGains(kp, kd, ki, known_limits(model))
+    return _ctc_pid(model, tune(model, rule))
 
 
 def pdg_pid_gains(model, rule) -> PIDGains:
     """kp, kd, ki = M_ii × (the ctc_pid rule's gains) (module docstring)."""
-    r = tune(model, rule)
+    return _pdg_pid(model, tune(model, rule))
+
+
+def _ctc_pid(model, r) -> PIDGains:
+    """The ctc_pid gains of a tuned rule ``r`` (:func:`~ftc_pin.control.baselines.tuning_rule.tune`)."""
+    kp, kd, ki = pid_rule(r.omega_n, r.zeta)
+    return PIDGains(kp, kd, ki, known_limits(model))
+
+
+def _pdg_pid(model, r) -> PIDGains:
+    """The pdg_pid gains of a tuned rule ``r``: the ctc_pid ones scaled by M_ii."""
     kp, kd, ki = pid_rule(r.omega_n, r.zeta)
     return PIDGains(r.inertia * kp, r.inertia * kd, r.inertia * ki, known_limits(model))
 
@@ -187,7 +195,7 @@ def pdg_pid_gains(model, rule) -> PIDGains:
 def build_ctc_pid(model, gains, recovery):
     """CTC with a PID outer loop and conditional integration (the GainSet's rule for "ctc_pid")."""
     rule = tune(model, gains.rule_for("ctc_pid"))
-    params = ctc_pid_gains(model, gains.rule_for("ctc_pid")).pack(model.nv)
+    params = _ctc_pid(model, rule).pack(model.nv)
     return baseline_controller(model, gains, recovery, name="ctc_pid", params=params,
                                settings={"omega_n": rule.omega_n, **as_list(params)})
 
@@ -195,7 +203,7 @@ def build_ctc_pid(model, gains, recovery):
 def build_pdg_pid(model, gains, recovery):
     """PD + G with integral action and conditional integration (the rule for "pdg_pid")."""
     rule = tune(model, gains.rule_for("pdg_pid"))
-    params = pdg_pid_gains(model, gains.rule_for("pdg_pid")).pack(model.nv, computed_torque=False)
+    params = _pdg_pid(model, rule).pack(model.nv, computed_torque=False)
     return baseline_controller(model, gains, recovery, name="pdg_pid", params=params,
                                settings={"omega_n": rule.omega_n, **as_list(params)})
 
