@@ -167,11 +167,14 @@ def _matches(target: Path, entry: dict, *, mtime: bool = True) -> bool:
     size, digest = entry.get("size"), entry.get("sha256")
     if not isinstance(size, int) or isinstance(size, bool) or not isinstance(digest, str):
         return False
-    st = target.lstat()
-    if entry.get("grows") is True:      # appended to since: the recorded start is unchanged
-        return st.st_size >= size and _sha256(target, size) == digest
-    return (st.st_size == size and (not mtime or st.st_mtime_ns == entry.get("mtime_ns"))
-            and _sha256(target) == digest)
+    try:
+        st = target.lstat()
+        if entry.get("grows") is True:      # appended to since: the recorded start is unchanged
+            return st.st_size >= size and _sha256(target, size) == digest
+        return (st.st_size == size and (not mtime or st.st_mtime_ns == entry.get("mtime_ns"))
+                and _sha256(target) == digest)
+    except OSError:                         # unreadable: nothing vouches for it
+        return False
 
 
 def unchanged_since_written(path) -> tuple[str | None, str | None]:
@@ -330,9 +333,10 @@ class OutputFolder:
                                              f"({listed}); pass --force to replace what ftc-pin "
                                              f"{self.command} wrote there (other files are kept), "
                                              f"or choose a new {self.option} folder.")
-        if existing and not require_empty:
-            raise OutputPathError(self.path / existing[0],
-                                  f"ftc-pin {self.command} wrote {', '.join(existing[:4])} here "
+        replaced = [n for n in existing if n not in SHARED]    # a shared record is added to
+        if replaced and not require_empty:
+            raise OutputPathError(self.path / replaced[0],
+                                  f"ftc-pin {self.command} wrote {', '.join(replaced[:4])} here "
                                   "before; pass --force to replace them, or choose another "
                                   f"{self.option}.")
 
@@ -354,7 +358,7 @@ class OutputFolder:
     def claim(self, path: Path) -> None:
         """Refuse to replace ``path`` unless it is absent or this command's own file."""
         name = _where(path).relative_to(self.resolved).as_posix()
-        if os.path.lexists(path) and not self.owned(name) and name not in self.written:
+        if os.path.lexists(path) and name not in self.written and not self.owned(name):
             raise OutputPathError(path, self._foreign_reason([name]))
         if not self._declared(name):
             logger.debug("%s writes %s, which it did not declare", self.command, name)

@@ -207,11 +207,28 @@ def numpy_dispatch() -> list[str]:
 
 
 def read_provenance(folder) -> list[dict]:
-    """The records of ``folder/provenance.json`` ([] when there is none)."""
+    """The records of ``folder/provenance.json`` ([] when there is none).
+
+    Raises:
+        ResultFileError: the file is not JSON holding ``{"records": [...]}`` (edited by hand,
+            or cut short).
+    """
+    from ftc_pin.exceptions import ResultFileError, one_line
+
     path = Path(folder) / PROVENANCE_FILE
     if not path.is_file():
         return []
-    return list(json.loads(path.read_text(encoding="utf-8")).get("records", []))
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        problem = one_line(exc)
+    else:
+        records = data.get("records", []) if isinstance(data, dict) else None
+        if isinstance(records, list) and all(isinstance(r, dict) for r in records):
+            return records
+        problem = "it is not {\"records\": [tables]}"
+    raise ResultFileError(f"{path} is not a provenance record ftc_pin can read ({problem}); "
+                          "move it away or regenerate the results of that folder.")
 
 
 def record_for(path) -> dict | None:
@@ -350,6 +367,7 @@ def publish(src, dst) -> Path:
     with writing_into(dst.parent, "publish", names=(dst.name, PROVENANCE_FILE)) as folder:
         folder.claim(dst)                              # both refused before anything is copied
         folder.claim(dst.parent / PROVENANCE_FILE)
+        read_provenance(dst.parent)                    # readable, before anything is copied
         atomic_write(dst, lambda tmp: shutil.copyfile(src, tmp))
         add_record(dst.parent, {**rec, "files": [dst.name],
                                 "note": f"copied from {src.name} of that command's output"

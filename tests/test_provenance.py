@@ -301,3 +301,32 @@ def test_a_constraints_line_that_is_no_requirement_is_said_and_left_out(tmp_path
     env = environment(pins)
     assert env["constraints"] == {"file": "constraints.txt", "matches": True, "differs": {}}
     assert "constraints.txt:2 is not a requirement" in caplog.text
+
+
+@pytest.mark.parametrize("text", ['{"records": "old.md"}', '["old.md"]', "{records",
+                                  '{"records": [{"files": ["old.md"]}, 3]}'])
+def test_publish_refuses_a_record_it_cannot_read_in_one_line(tmp_path, capsys, text):
+    """A provenance.json beside DST that is JSON but not a record: exit 2, one line, nothing
+    copied, the file left as it was (it used to end in a traceback)."""
+    src = _campaign_output(tmp_path)
+    results = tmp_path / "results"
+    results.mkdir()
+    (results / PROVENANCE_FILE).write_text(text)
+    rc, out, err = _publish(["publish", src, results / "table.md"], capsys)
+    assert rc == 2 and len(err) == 1 and out == "", err
+    assert "provenance.json" in err[0], err
+    assert sorted(p.name for p in results.iterdir()) == [PROVENANCE_FILE]
+    assert (results / PROVENANCE_FILE).read_text() == text
+    if "[" in text and "3]" in text:      # a record, by its shape, with an entry that is not
+        assert "not a provenance record ftc_pin can read" in err[0], err
+
+
+def test_a_second_file_published_into_a_folder_needs_no_force(tmp_path, capsys):
+    """The folder's provenance.json is added to, never replaced: a second DST beside the first
+    is published without --force, and both records are kept."""
+    src = _campaign_output(tmp_path)
+    results = tmp_path / "results"
+    assert _publish(["publish", src, results / "a.md"], capsys)[0] == 0
+    rc, out, err = _publish(["publish", src, results / "b.md"], capsys)
+    assert rc == 0 and err == [], err
+    assert sorted(f for r in read_provenance(results) for f in r["files"]) == ["a.md", "b.md"]

@@ -234,6 +234,7 @@ def _one_line(exc_info, *words):
 
 BAD_TOML = [
     ({"kind": "spline"}, ["kind must be one of sinusoid, hold, waypoints", "spline"]),
+    ({"kind": ["hold"]}, ["kind must be one of sinusoid, hold, waypoints", "['hold']"]),
     ({"kind": "hold", "amplitude": 0.1}, ["unknown key 'amplitude'", "centre, offset"]),
     ({"kind": "waypoints", "points": [[0, 0], [1, 1], [0, 1]], "times": [0, 2, 1]},
      ["times must increase", "times[2] = 1 s", "times[1] = 2 s"]),

@@ -58,6 +58,8 @@ def test_bad_calls_are_one_line(sampled_run):
         stepper.step(0.0005, np.zeros(2), np.zeros(2))
     with pytest.raises(InvalidParameter, match="beyond the scenario"):
         stepper.step(10.0, np.zeros(2), np.zeros(2))
+    with pytest.raises(InvalidParameter, match="beyond the scenario"):   # t/dt overflows
+        stepper.step(1e308, np.zeros(2), np.zeros(2))
     with pytest.raises(InvalidParameter, match="entries"):
         stepper.step(0.0, np.zeros(3), np.zeros(2))
     with pytest.raises(InvalidParameter, match="finite"):

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 
-from ftc_pin.exceptions import FtcPinError
-
 
 def controller_rows(extra=()) -> list[dict]:
     """One row per registered controller: name, family, compiled, origin, summary, tunable.
@@ -29,8 +27,8 @@ def controller_rows(extra=()) -> list[dict]:
         try:
             law = entry.build(arm, PAPER_GAINS, None)
             row["compiled"] = is_compiled(type(law.law_params))
-        except (FtcPinError, ValueError, TypeError) as exc:
-            row["note"] = " ".join(str(exc).split())
+        except Exception as exc:  # noqa: BLE001 - a plugin's builder: said in its row, the rest listed
+            row["note"] = " ".join(str(exc).split()) or type(exc).__name__
         rows.append(row)
     return rows
 

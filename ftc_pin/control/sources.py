@@ -90,7 +90,12 @@ def load_file(path: str | Path) -> str:
         ControllerSourceError: no such file, not a ``.py`` file, or importing it failed.
     """
     file = Path(path).expanduser()
-    if not file.is_file():
+    try:
+        is_file = file.is_file()
+    except OSError as exc:             # a name too long, a folder that cannot be searched
+        raise ControllerSourceError(f"controller file {file} cannot be read ({exc.strerror}); "
+                                    "give the path of a readable .py file.") from exc
+    if not is_file:
         raise ControllerSourceError(f"controller file {file} does not exist (or is not a file); "
                                     "give the path of a .py file that registers the controller.")
     if file.suffix != ".py":

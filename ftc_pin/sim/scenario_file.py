@@ -161,7 +161,7 @@ def _reference(table, base):
             return _build(SinusoidReference, table, "reference", base=base)
         return _build(SinusoidReference, table, "reference")
     kind = table.pop("kind")
-    if kind not in REFERENCE_KINDS:
+    if not isinstance(kind, str) or kind not in REFERENCE_KINDS:
         raise ScenarioError("[reference] kind must be one of " + ", ".join(REFERENCE_KINDS)
                             + f", got {given(kind)}.")
     cls = REFERENCE_KINDS[kind]
