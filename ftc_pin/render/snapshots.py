@@ -285,6 +285,12 @@ def write_replay_html(robot, t, qs, path: str | os.PathLike, fps: float = 25.0, 
     return path
 
 
+#: URL schemes that never leave the machine: the page's own files and inline data, and the
+#: browser's internal pages (Chromium ≥ 150 fetches chrome:// resources for its own UI)
+_LOCAL_SCHEMES = ("file:", "data:", "blob:", "about:", "chrome:", "chrome-untrusted:",
+                  "chrome-extension:", "devtools:")
+
+
 def render_html(path: str | os.PathLike, *, size: tuple[int, int] = (640, 480),
                 at_time: float | None = None, offline: bool = True,
                 timeout: float = 60.0) -> np.ndarray:
@@ -318,7 +324,7 @@ def render_html(path: str | os.PathLike, *, size: tuple[int, int] = (640, 480),
         image = decode_png(browser.evaluate(
             f"(() => {{ {seek} return viewer.capture_image(); }})()"))
         requested = browser.requested_urls() if offline else []
-    remote = [u for u in requested if not u.startswith(("file:", "data:", "blob:", "about:"))]
+    remote = [u for u in requested if not u.startswith(_LOCAL_SCHEMES)]
     if remote:
         raise RenderError(f"{path.name} is not self-contained: it requested "
                           + ", ".join(remote[:5]) + ". Inline those resources.")
