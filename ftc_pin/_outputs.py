@@ -177,8 +177,12 @@ def _matches(target: Path, entry: dict, *, mtime: bool = True) -> bool:
         return False
 
 
-def unchanged_since_written(path) -> tuple[str | None, str | None]:
+def unchanged_since_written(path, *, grown: bool = True) -> tuple[str | None, str | None]:
     """(the command that wrote ``path``, None) when a manifest vouches for it as it is now.
+
+    A file the manifest marks as growing (a campaign's table, appended to by ``--resume``)
+    counts by its recorded start unless ``grown=False``, which asks for the recorded file
+    exactly (a reader of the finished result: nothing appended by hand).
 
     The manifest is looked up in the file's folder and up to three folders above it
     (``out/snapshots/t.png`` is ``snapshots/t.png`` in ``out``'s manifest); the file must
@@ -200,6 +204,8 @@ def unchanged_since_written(path) -> tuple[str | None, str | None]:
         entry = _read_manifest(folder).get(resolved.relative_to(folder).as_posix())
         if entry is None:
             continue
+        if not grown:
+            entry = {k: v for k, v in entry.items() if k != "grows"}
         if _matches(resolved, entry, mtime=False):
             return str(entry.get("command")), None
         return None, (f"{p} was changed after ftc-pin {entry.get('command')} wrote it (its size "

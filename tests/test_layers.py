@@ -8,7 +8,7 @@ from pathlib import Path
 PKG = Path(__file__).resolve().parent.parent / "ftc_pin"
 #: Lowest first. Top-level modules (exceptions, _validation, _numba, resources) are the floor.
 LAYERS = ("model", "control", "plant", "sim", "presets", "render", "experiments", "campaign", "studies",
-          "cli")
+          "report", "cli")
 RANK = {name: i for i, name in enumerate(LAYERS)}
 
 

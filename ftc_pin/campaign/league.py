@@ -35,14 +35,15 @@ LEAGUE_COLUMNS = (
 )
 
 
-def _value(row, column) -> float:
+def run_score(row, column) -> float:
+    """A run's ``column`` as the league scores it: ∞ for a run that did not finish (a loss)."""
     if row["status"] not in FINISHED:      # a degenerate run is scored as it ran
         return math.inf
     value = row.get(column)
     return math.inf if value is None else float(value)
 
 
-def _quantile(values: np.ndarray, q: float) -> float:
+def quantile_with_losses(values: np.ndarray, q: float) -> float:
     """Numpy's linear quantile, but ∞ whenever an infinite value takes part (a lost run)."""
     v = np.sort(values)
     if not v.size:
@@ -81,7 +82,7 @@ def league(rows: list, controllers: Sequence[str], *, reference: str = "ftbceso"
     if empty:
         raise CampaignError(f"no rows for {', '.join(empty)}: run the campaign with them first.")
     samples = sorted(set.intersection(*(set(rs) for rs in by.values())))
-    ref_ise = np.array([_value(by[reference][s], "ise") for s in samples])
+    ref_ise = np.array([run_score(by[reference][s], "ise") for s in samples])
     out: dict = {"_reference": reference, "_samples": len(samples)}
     for c in controllers:
         rs = [by[c][s] for s in samples]
@@ -90,13 +91,13 @@ def league(rows: list, controllers: Sequence[str], *, reference: str = "ftbceso"
                        "degenerate": sum(r["status"] == "degenerate" for r in rs),
                        "error": sum(r["status"] == "error" for r in rs)}
         for column, label, _, how in LEAGUE_COLUMNS:
-            values = np.array([_value(r, column) for r in rs])
+            values = np.array([run_score(r, column) for r in rs])
             if how == "mean":
                 finite = values[np.isfinite(values)]
                 entry[label] = float(finite.mean()) if finite.size else None
             else:
                 q = 0.5 if how == "median" else 0.9
-                v = _quantile(values, q)
+                v = quantile_with_losses(values, q)
                 entry[label] = v if math.isfinite(v) else None     # null, never a number
         transient = [r for r in rs if r.get("recovered") is not None
                      and r.get("fault_end") not in (None, "") and not r.get("permanent")]
@@ -107,7 +108,7 @@ def league(rows: list, controllers: Sequence[str], *, reference: str = "ftbceso"
         sat = [float(r["saturation_time"]) for r in rs if r["status"] in FINISHED]
         entry["saturation_duty"] = (float(np.median(sat)) / duration
                                     if sat and duration else None)
-        ise = np.array([_value(r, "ise") for r in rs])
+        ise = np.array([run_score(r, "ise") for r in rs])
         entry["win_rate_vs_ref"] = (None if c == reference
                                     else float(np.mean(ise < ref_ise)) if samples else None)
         entry["within_1.1_of_ref"] = (None if c == reference else
@@ -167,7 +168,7 @@ def write_league(rows: list, controllers: Sequence[str], out_dir, *, title: str,
     fig, ax = plt.subplots(figsize=(1.1 * len(controllers) + 2.5, 4.0))
     data, lost = [], []
     for c in controllers:
-        ise = np.array([_value(r, "ise") for r in rows if r["controller"] == c])
+        ise = np.array([run_score(r, "ise") for r in rows if r["controller"] == c])
         finite = ise[np.isfinite(ise) & (ise > 0)]
         data.append(np.log10(finite) if finite.size else np.array([np.nan]))
         lost.append(int((~np.isfinite(ise)).sum()))

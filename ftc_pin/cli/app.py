@@ -174,6 +174,7 @@ def _extra_commands():
         controllers,
         kernel,
         publish,
+        report,
         reproduce,
         simulate,
         snapshot,
@@ -185,7 +186,7 @@ def _extra_commands():
     return [reproduce.register, simulate.register, snapshot.register, bench.register,
             campaign.register, tune.register, kernel.register, controllers.register,
             survey.register, study.register,
-            publish.register]
+            publish.register, report.register]
 
 
 def _one_line(exc: BaseException) -> str:

@@ -1,0 +1,31 @@
+"""``ftc-pin report DIR``: the static HTML page of a campaign's or a simulate run's folder."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def cmd_report(args) -> int:
+    """Write DIR/report.html (or --out FILE); a page this command wrote is replaced with --force."""
+    from ftc_pin._outputs import OutputFolder
+    from ftc_pin.report import REPORT_FILE, write_report
+
+    target = Path(args.out) if args.out else Path(args.dir) / REPORT_FILE
+    with OutputFolder(target.parent, command="report", names=(target.name,), force=args.force,
+                      option="--out"):
+        page = write_report(args.dir, out=target)
+    print(f"report: {page}")
+    return 0
+
+
+def register(sub) -> None:
+    """The ``ftc-pin report`` sub-command."""
+    p = sub.add_parser("report", help="one static HTML page for a campaign's or a simulate "
+                                      "run's folder: league with intervals, figures, runs")
+    p.add_argument("dir", metavar="DIR", help="the --out folder of ftc-pin campaign or simulate")
+    p.add_argument("--out", metavar="FILE", default=None,
+                   help="where to write the page (default DIR/report.html)")
+    p.add_argument("--force", action="store_true",
+                   help="replace a page ftc-pin report wrote there before (any other file "
+                        "is never replaced)")
+    p.set_defaults(func=cmd_report)

@@ -1,0 +1,126 @@
+"""What a result folder holds, read back and verified, for a report page.
+
+Two kinds of folder are read: a **campaign** (``runs.csv``, ``league.json``, ``campaign.json``
+and its figures) and a **simulate** run (``metrics.json`` and its figures). Every file the page
+shows must be vouched for by the folder's manifest as ftc_pin wrote it
+(:func:`ftc_pin._outputs.unchanged_since_written`): a file edited by hand, or one ftc_pin never
+wrote, is refused in one line naming it, so no number on the page is one the run did not make.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from ftc_pin._outputs import unchanged_since_written
+from ftc_pin.campaign.table import read_table
+from ftc_pin.exceptions import ResultFileError
+from ftc_pin.provenance import PROVENANCE_FILE, read_provenance
+
+#: the page's own file, in the folder it reports on
+REPORT_FILE = "report.html"
+CAMPAIGN, SIMULATE = "campaign", "simulate"
+
+
+@dataclass(frozen=True)
+class Figure:
+    """A PNG of the folder, inlined: its file name and its ``data:`` URI."""
+
+    name: str
+    data_uri: str
+
+
+@dataclass(frozen=True)
+class ResultFolder:
+    """A result folder as the page shows it.
+
+    Attributes:
+        path: the folder.
+        kind: CAMPAIGN or SIMULATE.
+        title: one line naming what ran.
+        command: the command that wrote the folder, as typed (from its provenance record).
+        records: the folder's provenance records (``provenance.json``).
+        figures: its PNGs, in name order.
+        league: a campaign's ``league.json`` (``{"league": {...}, "command", "title"}``), or {}.
+        rows: a campaign's runs (``read_table``), or ().
+        campaign: a campaign's ``campaign.json`` ``campaign`` table, or {}.
+        metrics: a simulate run's ``metrics.json``, or {}.
+    """
+
+    path: Path
+    kind: str
+    title: str
+    command: str
+    records: tuple
+    figures: tuple[Figure, ...]
+    league: dict
+    rows: tuple
+    campaign: dict
+    metrics: dict
+
+
+def verified(path: Path) -> Path:
+    """``path``, when a manifest vouches that ftc_pin wrote it as it is now."""
+    command, why_not = unchanged_since_written(path, grown=False)
+    if command is None:
+        raise ResultFileError(f"{why_not}; the report shows only what ftc_pin wrote: regenerate "
+                              f"the folder (or move the edited file away).")
+    return path
+
+
+def _json(path: Path) -> dict:
+    try:
+        data = json.loads(verified(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise ResultFileError(f"{path} is not JSON ftc_pin can read ({exc}); regenerate the "
+                              "folder.") from exc
+    if not isinstance(data, dict):
+        raise ResultFileError(f"{path} is not the table ftc_pin writes; regenerate the folder.")
+    return data
+
+
+def _figures(folder: Path) -> tuple[Figure, ...]:
+    out = []
+    for png in sorted(folder.glob("*.png")):
+        data = verified(png).read_bytes()
+        out.append(Figure(png.name, "data:image/png;base64," + base64.b64encode(data).decode()))
+    return tuple(out)
+
+
+def _command(records: list[dict], files: tuple[str, ...]) -> str:
+    for rec in records:
+        if any(f in rec.get("files", ()) for f in files):
+            return str(rec.get("command", ""))
+    return ""
+
+
+def read_folder(path) -> ResultFolder:
+    """The result folder at ``path`` (a campaign's ``--out`` or a simulate's ``--out``).
+
+    Raises:
+        ResultFileError: not a folder, neither kind, or a file in it not vouched for.
+    """
+    folder = Path(path)
+    if not folder.is_dir():
+        raise ResultFileError(f"{folder} is not a folder; give the --out folder of an "
+                              "ftc-pin campaign or simulate.")
+    records = read_provenance(folder)
+    if (folder / "runs.csv").is_file():
+        league = _json(folder / "league.json")
+        campaign = _json(folder / "campaign.json").get("campaign", {})
+        rows = tuple(read_table(verified(folder / "runs.csv")))
+        command = str(league.get("command") or _command(records, ("runs.csv",)))
+        return ResultFolder(folder, CAMPAIGN, str(league.get("title", folder.name)), command,
+                            tuple(records), _figures(folder), league, rows,
+                            campaign if isinstance(campaign, dict) else {}, {})
+    if (folder / "metrics.json").is_file():
+        metrics = _json(folder / "metrics.json")
+        names = ", ".join(metrics.get("controllers", {}))
+        title = f"{metrics.get('robot', folder.name)}: {names} for {metrics.get('duration')} s"
+        return ResultFolder(folder, SIMULATE, title, _command(records, ("metrics.json",)),
+                            tuple(records), _figures(folder), {}, (), {}, metrics)
+    raise ResultFileError(f"{folder} holds neither runs.csv (a campaign) nor metrics.json (a "
+                          f"simulate run); give the --out folder of one of those commands "
+                          f"(its {PROVENANCE_FILE} names what wrote it).")

@@ -1,0 +1,160 @@
+"""One static, self-contained HTML page for a result folder (``ftc-pin report DIR``).
+
+The page is rendered from a Jinja2 template (``report.html.j2`` beside this module) with
+autoescaping; its figures are the folder's PNGs inlined as ``data:`` URIs and its few lines of
+script (sorting a table by a column, filtering the runs) are inline, so it opens from
+``file://`` with no server and no network, and can be mailed or moved on its own.
+
+A campaign's page: the league with each median's 95 % bootstrap interval and the paired tests
+against the reference (:mod:`ftc_pin.campaign.intervals`), sortable; every figure; every run
+with its fault and metrics, filterable by controller, fault kind and status, with the command
+that reruns it. A simulate run's page: its metrics per controller and its figures.
+"""
+
+from __future__ import annotations
+
+import math
+import shlex
+from importlib import resources
+from pathlib import Path
+
+from ftc_pin._outputs import write_text, writing_into
+from ftc_pin.campaign.intervals import LEVEL, league_uncertainty
+from ftc_pin.report.folder import CAMPAIGN, REPORT_FILE, ResultFolder, read_folder
+
+#: the runs table's columns: (row key, header, unit)
+RUN_COLUMNS = (("sample", "sample", ""), ("controller", "controller", ""),
+               ("status", "status", ""), ("fault_kind", "fault", ""),
+               ("fault_joint", "joint", ""), ("fault_onset", "onset", "s"),
+               ("fault_end", "end", "s"), ("fault_magnitude", "magnitude", ""),
+               ("payload_kg", "payload", "kg"), ("ise", "ISE", "rad²"),
+               ("max_abs_error", "max |e|", "rad"), ("funnel_violations", "funnel exits", ""),
+               ("saturation_time", "saturated", "s"), ("recovery_time", "recovery", "s"),
+               ("diag_detected", "diagnosed", ""), ("diag_delay", "delay", "s"))
+#: a simulate run's metrics table: (metrics key, header, unit)
+SIMULATE_COLUMNS = (("status", "status", ""), ("ise", "ISE", "rad²"), ("iae", "IAE", "rad·s"),
+                    ("max_abs_error", "max |e|", "rad"),
+                    ("funnel_violations", "funnel exits", ""),
+                    ("saturation_time", "saturated", "s"),
+                    ("control_effort", "∫‖u‖²", "N²m²s"),
+                    ("torque_variation", "TV(u)", "N·m"))
+
+
+def cell(value) -> dict:
+    """A table cell: its text and its sort key (numbers sort as numbers, ∞ last)."""
+    if value is None or value == "":
+        return {"text": "–", "key": ""}
+    if isinstance(value, bool):
+        return {"text": "yes" if value else "no", "key": int(value)}
+    if isinstance(value, (int, float)):
+        v = float(value)
+        if math.isnan(v):
+            return {"text": "nan", "key": ""}
+        if math.isinf(v):
+            return {"text": "∞" if v > 0 else "−∞", "key": "1e308" if v > 0 else "-1e308"}
+        text = str(int(v)) if isinstance(value, int) else f"{v:.4g}"
+        return {"text": text, "key": repr(v)}
+    return {"text": str(value), "key": str(value)}
+
+
+def rerun_command(command: str, sample: int) -> str:
+    """The campaign's command drawing samples 0 … ``sample`` into a new folder.
+
+    Sample i is drawn from (seed, i) alone (``Campaign.sample``), so it is the same run in a
+    campaign of any size that holds it.
+    """
+    words = shlex.split(command)
+    out, skip = [], False
+    for i, w in enumerate(words):
+        if skip:
+            skip = False
+            continue
+        if w in ("--runs", "--out") and i + 1 < len(words):
+            skip = True
+            if w == "--out":
+                out += ["--out", f"{words[i + 1]}_sample{sample}"]
+            continue
+        if w.startswith(("--runs=", "--out=")):
+            continue
+        out.append(w)
+    if "--out" not in out:
+        out += ["--out", f"campaign_sample{sample}"]
+    return shlex.join(out + ["--runs", str(sample + 1)])
+
+
+def _league(folder: ResultFolder) -> tuple[list[dict], str]:
+    table = folder.league.get("league", {})
+    reference = str(table.get("_reference", "ftbceso"))
+    controllers = [c for c in table if not c.startswith("_")]
+    stats = league_uncertainty(folder.rows, controllers, reference, level=LEVEL)
+    out = []
+    for c in controllers:
+        entry, (interval, test) = table[c], stats[c]
+        out.append({"controller": c, "cells": [
+            cell(c), cell(f"{entry.get('ok')} / {entry.get('runs')}"), cell(entry.get("diverged")),
+            cell(interval.median), cell(interval.low), cell(interval.high),
+            cell(entry.get("ISE p90")), cell(entry.get("win_rate_vs_ref")),
+            cell(None if test is None else test.sign_p),
+            cell(None if test is None else test.wilcoxon_p),
+            cell(None if test is None else test.median_ratio)]})
+    return out, reference
+
+
+def _runs(folder: ResultFolder) -> list[dict]:
+    out = []
+    for r in folder.rows:
+        out.append({"controller": r["controller"], "fault": r["fault_kind"],
+                    "status": r["status"], "error": r.get("error") or "",
+                    "cells": [cell(r.get(key)) for key, _, _ in RUN_COLUMNS],
+                    "rerun": rerun_command(folder.command, int(r["sample"]))})
+    return out
+
+
+def context(folder: ResultFolder) -> dict:
+    """What the template renders for ``folder``."""
+    base = {"folder": folder, "kind": folder.kind, "title": folder.title,
+            "command": folder.command, "figures": folder.figures, "level": LEVEL,
+            "record": folder.records[-1] if folder.records else {}}
+    if folder.kind == CAMPAIGN:
+        league, reference = _league(folder)
+        runs = _runs(folder)
+        return {**base, "league": league, "reference": reference, "runs": runs,
+                "run_headers": [(h, u) for _, h, u in RUN_COLUMNS],
+                "controllers": sorted({r["controller"] for r in runs}),
+                "faults": sorted({r["fault"] for r in runs}),
+                "statuses": sorted({r["status"] for r in runs}),
+                "robot": folder.campaign.get("robot", {})}
+    rows = [{"controller": name, "cells": [cell(name)] + [cell(m.get(k)) for k, _, _ in
+                                                            SIMULATE_COLUMNS]}
+            for name, m in folder.metrics.get("controllers", {}).items()]
+    return {**base, "metrics_rows": rows,
+            "metric_headers": [(h, u) for _, h, u in SIMULATE_COLUMNS],
+            "robot": {"name": folder.metrics.get("robot")}}
+
+
+def render(folder: ResultFolder) -> str:
+    """The page's HTML text."""
+    import jinja2
+
+    template = resources.files("ftc_pin.report").joinpath("report.html.j2").read_text("utf-8")
+    env = jinja2.Environment(autoescape=True, undefined=jinja2.StrictUndefined,
+                             trim_blocks=True, lstrip_blocks=True)
+    return env.from_string(template).render(**context(folder))
+
+
+def write_report(path, *, out=None) -> Path:
+    """Read the result folder ``path`` and write its page (``path/report.html`` by default).
+
+    Returns:
+        The page's path.
+
+    Raises:
+        ResultFileError: the folder is not a result folder ftc_pin wrote (:func:`read_folder`).
+        OutputPathError: ``out`` exists and is not a page this command wrote.
+    """
+    folder = read_folder(path)
+    target = Path(out) if out is not None else folder.path / REPORT_FILE
+    html = render(folder)
+    with writing_into(target.parent, "report", names=(target.name,)):
+        write_text(target, html)
+    return target
