@@ -50,3 +50,16 @@ def test_markdown_names_the_command_and_every_controller():
 def test_a_league_without_its_reference_is_refused():
     with pytest.raises(CampaignError, match="reference 'ftbceso'"):
         league(ROWS, ["ctc"])
+
+
+def test_the_league_carries_intervals_and_paired_tests():
+    """ctc wins 1 of 4 paired samples and loses 3: the exact sign test gives 2·(1 + 4)/2⁴; its
+    median ISE's interval holds the median, and with one loss in four its top is ∞ (null)."""
+    table = league(ROWS, ["ctc", "ftbceso"])
+    ctc, ref = table["ctc"], table["ftbceso"]
+    assert ctc["sign_p_vs_ref"] == pytest.approx(10 / 16)
+    assert ctc["wilcoxon_p_vs_ref"] is None            # 3 finished pairs: too few
+    assert ctc["ISE low"] <= ctc["ISE"] and ctc["ISE high"] is None
+    assert ref["ISE low"] <= ref["ISE"] <= ref["ISE high"] and ref["sign_p_vs_ref"] is None
+    text = league_markdown(table, ["ctc", "ftbceso"], title="t", command="c")
+    assert "| [0.5, ∞] | 0.62 |" in text

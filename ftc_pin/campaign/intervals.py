@@ -3,8 +3,8 @@
 A league's median ISE comes from a few hundred sampled faults; two controllers run on the
 *same* samples, so their comparison is paired. This module gives each median a percentile
 bootstrap interval and each controller a paired test against the reference, with the league's
-own rule for a lost run: a diverged or failed run scores ISE = ∞ (:func:`league.run_score`), and
-a median with more than half of its resample lost is ∞.
+own rule for a lost run: a diverged or failed run scores ISE = ∞ (:func:`run_score`), and a
+median with more than half of its resample lost is ∞.
 
 * **Interval of the median** (Efron & Tibshirani, *An Introduction to the Bootstrap*, 1993,
   ch. 13, the percentile interval): resample the runs with replacement ``resamples`` times, take
@@ -27,8 +27,8 @@ from typing import Sequence
 
 import numpy as np
 
-from ftc_pin.campaign.league import run_score
 from ftc_pin.exceptions import InvalidParameter
+from ftc_pin.sim.degenerate import FINISHED
 
 #: the level of every interval unless asked otherwise
 LEVEL = 0.95
@@ -74,6 +74,26 @@ class PairedTest:
     median_ratio: float | None
 
 
+def run_score(row, column) -> float:
+    """A run's ``column`` as the league scores it: ∞ for a run that did not finish (a loss)."""
+    if row["status"] not in FINISHED:      # a degenerate run is scored as it ran
+        return math.inf
+    value = row.get(column)
+    return math.inf if value is None else float(value)
+
+
+def quantile_with_losses(values: np.ndarray, q: float) -> float:
+    """Numpy's linear quantile, but ∞ whenever an infinite value takes part (a lost run)."""
+    v = np.sort(values)
+    if not v.size:
+        return math.inf
+    pos = q * (v.size - 1)
+    lo, hi = int(math.floor(pos)), int(math.ceil(pos))
+    if not math.isfinite(v[hi]):
+        return math.inf
+    return float(v[lo] + (v[hi] - v[lo]) * (pos - lo))
+
+
 def medians_with_losses(values: np.ndarray) -> np.ndarray:
     """The median of each row of ``values`` (shape (k, n)), ∞ when an ∞ takes part."""
     v = np.sort(values, axis=1)
@@ -84,7 +104,7 @@ def medians_with_losses(values: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(hi), mid, math.inf)
 
 
-def median_interval(values: Sequence[float], *, level: float = LEVEL,
+def median_interval(values: Sequence[float] | np.ndarray, *, level: float = LEVEL,
                     resamples: int = RESAMPLES, seed: int = 0) -> Interval:
     """The median of ``values`` (∞ = a lost run) and its percentile bootstrap interval."""
     if not 0.0 < level < 1.0:

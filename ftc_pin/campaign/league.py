@@ -5,8 +5,10 @@ besides each controller's distribution (median and p90 of ISE, IAE, max |e|; fun
 output constraint the paper is about; recovery after transient faults; effort ∫‖u‖²; torque
 total variation, chattering; saturation duty), the table gives each controller's **paired win
 rate against a reference** (FTBCESO by default): the fraction of samples where its ISE is below
-the reference's on the same sample, and the fraction where it is within 1.1× of it. A diverged
-or failed run is a loss with infinite ISE (it stays in the table, counted).
+the reference's on the same sample, and the fraction where it is within 1.1× of it; the median
+ISE's 95 % bootstrap interval and the paired sign and Wilcoxon tests against the reference
+(:mod:`ftc_pin.campaign.intervals`). A diverged or failed run is a loss with infinite ISE (it
+stays in the table, counted).
 
 ``write_league`` writes ``league.json``, ``league.md`` and ``league.png`` (log-ISE per controller
 as box plots, the samples' medians marked), each naming the command that made it.
@@ -22,6 +24,12 @@ from typing import Sequence
 import numpy as np
 
 from ftc_pin._outputs import save_figure, write_text
+from ftc_pin.campaign.intervals import (
+    median_interval,
+    paired_test,
+    quantile_with_losses,
+    run_score,
+)
 from ftc_pin.exceptions import CampaignError
 from ftc_pin.sim.degenerate import FINISHED
 
@@ -33,26 +41,6 @@ LEAGUE_COLUMNS = (
     ("control_effort", "∫‖u‖²", "N²m²s", "median"),
     ("torque_variation", "TV(u)", "N·m", "median"),
 )
-
-
-def run_score(row, column) -> float:
-    """A run's ``column`` as the league scores it: ∞ for a run that did not finish (a loss)."""
-    if row["status"] not in FINISHED:      # a degenerate run is scored as it ran
-        return math.inf
-    value = row.get(column)
-    return math.inf if value is None else float(value)
-
-
-def quantile_with_losses(values: np.ndarray, q: float) -> float:
-    """Numpy's linear quantile, but ∞ whenever an infinite value takes part (a lost run)."""
-    v = np.sort(values)
-    if not v.size:
-        return math.inf
-    pos = q * (v.size - 1)
-    lo, hi = int(math.floor(pos)), int(math.ceil(pos))
-    if not math.isfinite(v[hi]):
-        return math.inf
-    return float(v[lo] + (v[hi] - v[lo]) * (pos - lo))
 
 
 def league(rows: list, controllers: Sequence[str], *, reference: str = "ftbceso",
@@ -113,8 +101,25 @@ def league(rows: list, controllers: Sequence[str], *, reference: str = "ftbceso"
                                     else float(np.mean(ise < ref_ise)) if samples else None)
         entry["within_1.1_of_ref"] = (None if c == reference else
                                       float(np.mean(ise <= 1.1 * ref_ise)) if samples else None)
+        entry.update(_uncertainty(rs + [by[reference][s] for s in samples], c, reference, ise))
         out[c] = entry
     return out
+
+
+def _uncertainty(rows: list, controller: str, reference: str, ise: np.ndarray) -> dict:
+    """The median ISE's 95 % interval and the paired tests against the reference.
+
+    ``ise`` holds the controller's scores; ``rows`` both controllers' rows on the same samples.
+    The tests are None for the reference itself; an infinite bound is None (null in JSON).
+    """
+    iv = median_interval(ise)
+    finite = lambda x: x if x is not None and math.isfinite(x) else None  # noqa: E731
+    entry = {"ISE low": finite(iv.low), "ISE high": finite(iv.high),
+             "sign_p_vs_ref": None, "wilcoxon_p_vs_ref": None}
+    if controller != reference:
+        test = paired_test(rows, controller, reference)
+        entry.update(sign_p_vs_ref=test.sign_p, wilcoxon_p_vs_ref=test.wilcoxon_p)
+    return entry
 
 
 def _fmt(x, digits=3) -> str:
@@ -133,9 +138,11 @@ def league_markdown(table: dict, controllers: Sequence[str], *, title: str, comm
     degenerate = any(table[c].get("degenerate") for c in controllers)   # a column when any
     head = (["controller", "ok / runs", "diverged"] + (["degenerate"] if degenerate else [])
             + [f"{lab} [{units[lab]}]" for lab in labels]
-            + ["recovered", "recovery [s]", "sat. duty", f"wins vs {ref}", f"≤ 1.1× {ref}"])
+            + ["recovered", "recovery [s]", "sat. duty", f"wins vs {ref}", f"≤ 1.1× {ref}"]
+            + ["ISE 95 % interval", f"sign test p vs {ref}"])
     lines = [f"### {title}", "", f"`{command}` — {table['_samples']} paired samples; medians "
-             "unless marked; a diverged run counts as ISE = ∞ (a loss)"
+             "unless marked, the median ISE's 95 % bootstrap interval, the two-sided paired sign "
+             "test; a diverged run counts as ISE = ∞ (a loss)"
              + ("; a degenerate one (saturated, out of range or diagnosing faults never "
                 "injected: sim/degenerate.py) is scored as it ran" if degenerate else "") + ".", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -147,6 +154,9 @@ def league_markdown(table: dict, controllers: Sequence[str], *, title: str, comm
         cells += [_fmt(e["recovered_rate"], 2), _fmt(e["recovery_median_s"], 2),
                   _fmt(e["saturation_duty"], 2), _fmt(e["win_rate_vs_ref"], 2),
                   _fmt(e["within_1.1_of_ref"], 2)]
+        high = e.get("ISE high")
+        cells += [f"[{_fmt(e.get('ISE low'))}, {'∞' if high is None else _fmt(high)}]",
+                  _fmt(e.get("sign_p_vs_ref"), 2)]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
