@@ -148,8 +148,8 @@ def figure_errors(results: dict, stages=(), zoom=(2.0, None), units=None):
     units = _units(units, first.nv)
     fig, axes = _axes(first.nv, "Fig. 5 — tracking errors inside the funnel", 2.6)
     t = first.t
-    t0 = zoom[0]
     t1 = zoom[1] if zoom[1] is not None else t[-1]
+    t0 = zoom[0] if zoom[0] < t1 else t[0] + 0.5 * (t1 - t[0])   # a run shorter than the zoom
     for i, ax in enumerate(axes):
         ax.plot(t, first.upper[:, i], color="k", linestyle="-.", linewidth=0.9, label="upper bound")
         ax.plot(t, first.lower[:, i], color="tab:blue", linestyle="-.", linewidth=0.9,
