@@ -272,6 +272,13 @@ class InvalidReference(InvalidParameter):
     """A reference trajectory is ill-formed: NaN, times not increasing, wrong shape, unknown profile."""
 
 
+class ReferenceFileError(InvalidReference):
+    """A recorded reference's file is missing, unreadable, of an unknown kind, or a bag without it.
+
+    (A bag without the topic or message type asked for.)
+    """
+
+
 class ReferenceBeyondLimits(InvalidReference):
     """A reference leaves the arm's position or velocity limits, or is not finite, at some sample.
 

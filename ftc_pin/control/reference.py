@@ -8,7 +8,8 @@ sinusoids around a home pose that stay inside the position limits.
 References are expressed as a tangent offset δ(t) from a centre
 configuration: q_d(t) = centre ⊕ δ(t), so continuous joints (nq ≠ nv) work.
 Every kind (this module's sinusoid; the set-point and the waypoints of
-:mod:`ftc_pin.control.waypoints`) satisfies the :class:`Reference` protocol, and
+:mod:`ftc_pin.control.waypoints`; the recorded trajectory of :mod:`ftc_pin.control.recorded`,
+bound to an arm's joints by name with :func:`bound`) satisfies the :class:`Reference` protocol, and
 :func:`check_samples` is the one check of a reference's samples against an arm's
 limits (docs/design.md §10).
 """
@@ -63,6 +64,21 @@ class Reference(Protocol):
         Position limits, and velocity limits where known; the error is a
         :class:`~ftc_pin.exceptions.ReferenceBeyondLimits` naming the joint and the sample.
         """
+
+
+def bound(reference, model):
+    """``reference`` ready to sample for ``model``: named columns put in its joint order.
+
+    A recorded trajectory names its columns by joint
+    (:meth:`~ftc_pin.control.recorded.RecordedReference.bound_to` matches them to
+    ``model.joint_names``); every other kind has one value per joint already and is returned
+    unchanged. The simulator, the step API and the scenario call this before they sample.
+
+    Raises:
+        InvalidReference: a recorded reference whose joints do not match the arm's (named).
+    """
+    bind = getattr(reference, "bound_to", None)
+    return reference if bind is None else bind(model)
 
 
 def _position_limits(model) -> list[tuple[int, int, str, float, float]]:
