@@ -66,6 +66,7 @@ from ftc_pin.campaign.table import (
 from ftc_pin.control.backstepping import PAPER_CONTROLLERS
 from ftc_pin.control.gains import GainSet
 from ftc_pin.control.recovery import Recovery, check_accommodation
+from ftc_pin.control.reference import bound
 from ftc_pin.control.registry import controller_names, import_laws, law_modules
 from ftc_pin.exceptions import InvalidParameter, InvalidType, ResourceLimit
 from ftc_pin.plant.disturbances import ExternalForce
@@ -291,7 +292,7 @@ class Campaign:
                          else np.asarray(f0.force) / np.linalg.norm(f0.force))
             force = ExternalForce(force=sample.force_n * direction, onset=sample.force_onset)
         if base.initial_offset is None:
-            offset0 = base.reference.sample(0.0, robot.nv).offset
+            offset0 = bound(base.reference, robot).sample(0.0, robot.nv).offset
         else:
             offset0 = np.asarray(base.initial_offset)
         return dataclasses.replace(base, faults=faults, external_force=force,

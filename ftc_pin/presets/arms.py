@@ -57,7 +57,7 @@ import numpy as np
 
 from ftc_pin.control.funnel import Funnel
 from ftc_pin.control.gains import GainSet
-from ftc_pin.control.reference import SinusoidReference
+from ftc_pin.control.reference import SinusoidReference, bound
 from ftc_pin.plant.actuators import BiasFault, LossOfEffectiveness, Saturation
 from ftc_pin.plant.disturbances import ExternalForce, Friction
 from ftc_pin.sim.scenario import PAPER_STAGES, Scenario
@@ -114,8 +114,9 @@ def default_gains(model, scenario: Scenario, rates: ArmRates = ARM_RATES) -> Gai
     kappa20 = max(rates.kappa20, rates.separation * rates.k10 / e2_rate_factor(M))
     kappa21 = rates.kappa21 * kappa20 / rates.kappa20
     q0, _ = scenario.initial_state(model)
-    centre = scenario.reference.centre_for(model)
-    qd0 = model.integrate(centre, scenario.reference.sample(0.0, model.nv).offset)
+    reference = bound(scenario.reference, model)
+    centre = reference.centre_for(model)
+    qd0 = model.integrate(centre, reference.sample(0.0, model.nv).offset)
     e0 = model.difference(qd0, q0)
     funnel = Funnel.containing(e0, margin=2.0, mu_inf=rates.mu_inf, decay=rates.decay,
                                minimum_mu0=0.2)

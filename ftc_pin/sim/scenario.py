@@ -12,6 +12,7 @@ x2(0) = 0; four stages:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -19,7 +20,8 @@ from typing import Any
 import numpy as np
 
 from ftc_pin._validation import check_memory, given, number, numeric_array, text, vector
-from ftc_pin.control.reference import Reference, SinusoidReference
+from ftc_pin.control.recorded import RecordedReference
+from ftc_pin.control.reference import Reference, SinusoidReference, bound
 from ftc_pin.exceptions import InvalidParameter, InvalidType, ResourceLimit, UnknownJoint
 from ftc_pin.plant.actuators import FAULT_KINDS, Fault, Saturation, paper_faults
 from ftc_pin.plant.disturbances import ExternalForce, Friction
@@ -173,12 +175,18 @@ class Scenario:
         return (self.n_steps + 1) * (8 * (2 + 2 * nq + 15 * nv) + 2 * nv)
 
     def check_joints(self, model) -> None:
-        """Refuse a fault naming a joint ``model`` does not control (a locked one named as such).
+        """Refuse faults and a recorded reference naming joints ``model`` does not control.
+
+        A fault's joint that the intake locked is named as such; a recorded reference must
+        record every controlled joint and no other (unless it ignores extra ones).
 
         Raises:
             UnknownJoint: the joint is not controlled; when the intake locked it, the
                 message says so and why (instead of "unknown joint").
+            InvalidReference: a recorded reference lacks a controlled joint, or records one
+                the arm does not control (each named).
         """
+        bound(self.reference, model)
         names = list(model.joint_names)
         intake = getattr(model, "intake", None)
         reasons = dict(intake.locked) if intake is not None else {}
@@ -188,6 +196,20 @@ class Scenario:
             for joint in getattr(fault, "joints", None) or ():
                 if joint not in names:
                     raise UnknownJoint(joint, names, reasons.get(joint))
+
+    def tracking(self, reference: Reference) -> "Scenario":
+        """This scenario following ``reference`` instead, with the same initial tracking error.
+
+        ``initial_offset`` is a tangent offset from the reference's *centre*, and a recorded
+        reference's centre is its own first sample (not the arm's home), so the offset is
+        carried over as the error it gave, e(0) = initial_offset − δ(0) of the old reference:
+        the new initial_offset is e(0) + δ(0) of the new one (None stays None: start on it).
+        """
+        offset = self.initial_offset
+        if offset is not None:
+            nv = offset.size
+            offset = offset - _start(self.reference, nv) + _start(reference, nv)
+        return dataclasses.replace(self, reference=reference, initial_offset=offset)
 
     def unreached(self) -> list[tuple[float, str]]:
         """(time, what) of the stages, faults and force onsets at or after the end of the run."""
@@ -208,9 +230,10 @@ class Scenario:
 
     def initial_state(self, model) -> tuple[np.ndarray, np.ndarray]:
         """(q0, v0) for ``model``: reference centre ⊕ initial_offset, and x2(0)."""
-        centre = self.reference.centre_for(model)
+        reference = bound(self.reference, model)
+        centre = reference.centre_for(model)
         if self.initial_offset is None:
-            offset = self.reference.sample(0.0, model.nv).offset
+            offset = reference.sample(0.0, model.nv).offset
         else:
             offset = self.initial_offset
             if offset.size != model.nv:
@@ -243,3 +266,10 @@ def paper_scenario(**overrides) -> Scenario:
     )
     base.update(overrides)
     return Scenario(**base)
+
+
+def _start(reference, nv: int) -> np.ndarray:
+    """δ(0) of ``reference``, shape (nv,): zero for a recording (its centre is its first sample)."""
+    if isinstance(reference, RecordedReference):
+        return np.zeros(nv)
+    return np.asarray(reference.sample(0.0, nv).offset, dtype=float)

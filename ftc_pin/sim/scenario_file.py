@@ -26,6 +26,13 @@ duration (its start to at most half of it), as the command line does::
     # points = [[0.0, 0.0], [0.4, -0.2], [0.1, 0.3]]   # offsets (absolute = true: positions)
     # times = [0.0, 2.0, 4.0]      # [s]; or leave out and give v_max and a_max
     # profile = "quintic"          # quintic | trapezoid
+    # or a recorded trajectory (RecordedReference): CSV, NPZ or a ROS 2 bag folder
+    # [reference]
+    # kind = "file"
+    # path = "recording.csv"       # relative to this file's folder
+    # topic = "/joint_states"      # a bag with several trajectory topics
+    # ignore_extra = false         # true: drop recorded joints the arm does not control
+    # smoothing = 0.0              # λ of a smoothing spline (0: interpolate)
 
     [saturation]                   # Saturation
     limits = 100.0
@@ -53,9 +60,11 @@ duration (its start to at most half of it), as the command line does::
 
 A ``[reference]`` without ``kind`` (or with ``kind = "sinusoid"``) changes the scenario's
 sinusoid field by field, as before; one with another kind builds that kind from its keys,
-keeping the scenario's reference centre (the arm's home) unless ``centre`` is given. An
-unknown kind, or a key the kind does not have, is refused in one line that lists the valid
-ones.
+keeping the scenario's reference centre (the arm's home) unless ``centre`` is given.
+``kind = "file"`` reads the recording at ``path`` (relative to the TOML file's folder) and keeps
+the scenario's initial tracking error (:meth:`~ftc_pin.sim.scenario.Scenario.tracking`): its
+centre is its own first sample, not the arm's home. An unknown kind, or a key the kind does
+not have, is refused in one line that lists the valid ones.
 
 Python 3.11's ``tomllib`` reads the file (``tomli`` on 3.10), as UTF-8; a UTF-8
 byte-order mark at its start (Windows editors save one) is accepted and skipped.
@@ -72,6 +81,7 @@ from ftc_pin._validation import boolean, given, names, number, numeric_array, te
 from ftc_pin.control.baselines.tuning_rule import TuningRule
 from ftc_pin.control.funnel import Funnel
 from ftc_pin.control.gains import GainSet
+from ftc_pin.control.recorded import RecordedReference
 from ftc_pin.control.reference import SinusoidReference
 from ftc_pin.control.registry import controller_entry
 from ftc_pin.control.waypoints import HoldReference, WaypointReference
@@ -89,7 +99,9 @@ _PIECES = {"reference": SinusoidReference, "saturation": Saturation, "friction":
            "external_force": ExternalForce}
 #: The ``[reference] kind = ...`` values and the dataclass each builds.
 REFERENCE_KINDS = {"sinusoid": SinusoidReference, "hold": HoldReference,
-                   "waypoints": WaypointReference}
+                   "waypoints": WaypointReference, "file": RecordedReference}
+#: The keys of ``[reference] kind = "file"`` and their annotations.
+FILE_KEYS = {"path": "str", "topic": "str", "ignore_extra": "bool", "smoothing": "float"}
 _SCALAR_FIELDS = {"duration", "dt", "integrator", "initial_offset", "initial_velocity",
                   "metrics_window", "max_velocity"}
 
@@ -151,7 +163,28 @@ def _build(cls, mapping, where: str, base=None):
         raise ScenarioError(f"[{where}]: {exc}") from exc
 
 
-def _reference(table, base):
+def _file_reference(table: dict, folder: Path | None) -> RecordedReference:
+    """``[reference] kind = "file"`` → the recording read (``path`` relative to ``folder``)."""
+    where = 'reference (kind = "file")'
+    values = {}
+    for key, value in table.items():
+        if key not in FILE_KEYS:
+            raise ScenarioError(f"unknown key '{key}' in [{where}]; valid keys: "
+                                + ", ".join(sorted(FILE_KEYS)) + ".")
+        values[key] = _typed(f"[{where}] {key}", value, FILE_KEYS[key])
+    if "path" not in values:
+        raise ScenarioError(f"[{where}] needs path = \"...\" (a .csv, an .npz or a rosbag2 "
+                            "folder, relative to the scenario file's folder).")
+    path = Path(values.pop("path"))
+    if folder is not None and not path.is_absolute():
+        path = folder / path
+    try:
+        return RecordedReference.from_file(path, **values)
+    except FtcPinError as exc:
+        raise ScenarioError(f"[{where}]: {exc}") from exc
+
+
+def _reference(table, base, folder: Path | None = None):
     """The [reference] table → a reference of its ``kind`` (module docstring)."""
     if not isinstance(table, dict):
         raise ScenarioError(f"[reference] must be a table, got {given(table)}.")
@@ -164,6 +197,8 @@ def _reference(table, base):
     if not isinstance(kind, str) or kind not in REFERENCE_KINDS:
         raise ScenarioError("[reference] kind must be one of " + ", ".join(REFERENCE_KINDS)
                             + f", got {given(kind)}.")
+    if kind == "file":
+        return _file_reference(table, folder)
     cls = REFERENCE_KINDS[kind]
     where = f"reference (kind = \"{kind}\")"
     if isinstance(base, cls) and kind == "sinusoid":
@@ -187,6 +222,16 @@ def reference_table(reference) -> dict:
         raise ScenarioError(f"a {cls.__name__} has no [reference] table; the kinds are "
                             + ", ".join(REFERENCE_KINDS) + ".")
     kind = kinds[cls]
+    if kind == "file":
+        if reference.path is None:
+            raise ScenarioError("a RecordedReference built from arrays has no [reference] table "
+                                "(it names no file); save it (numpy.savez: t, q, names) and "
+                                "read it with RecordedReference.from_file.")
+        out = {"kind": "file", "path": str(Path(reference.path).resolve())}
+        if reference.topic is not None:
+            out["topic"] = reference.topic
+        return {**out, "ignore_extra": bool(reference.ignore_extra),
+                "smoothing": float(reference.smoothing)}
     table: dict[str, Any] = {"kind": kind}
     for name in _fields(cls):
         value = getattr(reference, name)
@@ -226,28 +271,34 @@ def _rules(table, gains: GainSet) -> tuple:
 
 
 def apply_overrides(data: dict, scenario: Scenario, gains: GainSet | None = None,
-                    source: str = "scenario") -> tuple[Scenario, GainSet | None]:
+                    source: str = "scenario",
+                    folder=None) -> tuple[Scenario, GainSet | None]:
     """Apply a parsed TOML mapping to (scenario, gains); returns the new pair.
+
+    ``folder``: where a relative ``[reference] path`` is found (the TOML file's folder; None:
+    the working directory).
 
     Raises:
         ScenarioError: an unknown key (named), a value of the wrong type (key,
             expected type and the value given), or a value the dataclass refuses.
     """
     try:
-        return _apply(dict(data), scenario, gains, source)
+        return _apply(dict(data), scenario, gains, source,
+                      None if folder is None else Path(folder))
     except FtcPinError as exc:   # every message names the file once
         if isinstance(exc, ScenarioError) and source in str(exc):
             raise
         raise ScenarioError(f"{source}: {exc}") from exc
 
 
-def _apply(data: dict, scenario: Scenario, gains: GainSet | None, source: str):
+def _apply(data: dict, scenario: Scenario, gains: GainSet | None, source: str,
+           folder: Path | None = None):
     gains_table = data.pop("gains", None)
     updates: dict[str, Any] = {}
     scenario_fields = _fields(Scenario)
     for key, value in data.items():
         if key == "reference":
-            updates[key] = _reference(value, scenario.reference)
+            updates[key] = _reference(value, scenario.reference, folder)
         elif key in _PIECES:
             if value is False:
                 if key in ("friction", "external_force"):
@@ -268,6 +319,9 @@ def _apply(data: dict, scenario: Scenario, gains: GainSet | None, source: str):
         T = updates["duration"]
         t0 = scenario.metrics_window[0]
         updates["metrics_window"] = (min(t0, 0.5 * T), T)
+    recorded = isinstance(updates.get("reference"), RecordedReference)
+    if recorded and "initial_offset" not in updates:   # keep e(0): Scenario.tracking
+        updates["initial_offset"] = scenario.tracking(updates["reference"]).initial_offset
     try:
         scenario = dataclasses.replace(scenario, **updates)
     except FtcPinError as exc:
@@ -328,4 +382,5 @@ def load_scenario_file(path, scenario: Scenario, gains: GainSet | None = None):
     Raises:
         ScenarioError: the file is missing, not TOML, or has an unknown or ill-typed key.
     """
-    return apply_overrides(read_scenario_file(path), scenario, gains, source=str(path))
+    return apply_overrides(read_scenario_file(path), scenario, gains, source=str(path),
+                           folder=Path(path).parent)

@@ -44,7 +44,7 @@ import numpy as np
 from ftc_pin.control.funnel import FUNNEL_EXIT, FUNNEL_RESTORED
 from ftc_pin.control.port import Controller, is_compiled, kernel_for, law_where
 from ftc_pin.control.recovery import check_accommodation
-from ftc_pin.control.reference import check_samples
+from ftc_pin.control.reference import bound, check_samples
 from ftc_pin.exceptions import (
     ControllerFailed,
     FtcPinError,
@@ -396,8 +396,9 @@ def tabulate_reference(scenario: Scenario, model, times: np.ndarray) -> Referenc
 
     Raises:
         ReferenceBeyondLimits: the reference is not finite or leaves the arm's limits.
+        InvalidReference: a recorded reference whose joints are not the arm's (named).
     """
-    reference = scenario.reference
+    reference = bound(scenario.reference, model)   # a recording's joints matched by name
     centre = reference.centre_for(model)
     reference.check(model)
     ref_all = reference.sample_many(times, model.nv)
