@@ -321,3 +321,62 @@ def require_browser(option: str) -> None:
         find_browser()
     except MissingDependency as exc:
         raise MissingDependency(f"{option} needs a headless Chromium: {exc}") from None
+
+
+def add_reference_arguments(parser) -> None:
+    """--reference FILE (a recorded trajectory), --reference-topic, --reference-ignore-extra."""
+    parser.add_argument("--reference", metavar="FILE",
+                        help="follow a recorded joint trajectory instead of the scenario's "
+                             "reference: a .csv (t, then one column per joint name), an .npz "
+                             "(t, q, names) or a ROS 2 bag folder (JointState or "
+                             "JointTrajectory); joints matched by name; replaces a --scenario "
+                             "file's [reference] (docs/design.md §10)")
+    parser.add_argument("--reference-topic", metavar="TOPIC", default=None,
+                        help="the bag topic to follow, when --reference's bag has several")
+    parser.add_argument("--reference-ignore-extra", action="store_true",
+                        help="drop --reference's recorded joints that the arm does not control "
+                             "(else they are refused by name)")
+
+
+def read_reference(args):
+    """The --reference recording, read and its samples checked before any work (or None).
+
+    Raises:
+        UsageError: --reference-topic or --reference-ignore-extra without --reference.
+        ReferenceFileError, InvalidReference: the file is missing, unreadable or ill-formed
+            (one line naming the sample and joint).
+    """
+    from ftc_pin.control.recorded import RecordedReference
+    from ftc_pin.exceptions import UsageError
+
+    path = getattr(args, "reference", None)
+    if path is None:
+        extra = [flag for flag, on in (("--reference-topic", args.reference_topic is not None),
+                                       ("--reference-ignore-extra", args.reference_ignore_extra))
+                 if on]
+        if extra:
+            raise UsageError(f"{' and '.join(extra)} {'needs' if len(extra) == 1 else 'need'} "
+                             "--reference FILE; add it, or drop "
+                             f"{'it' if len(extra) == 1 else 'them'}.")
+        return None
+    return RecordedReference.from_file(path, topic=args.reference_topic,
+                                       ignore_extra=args.reference_ignore_extra)
+
+
+def with_reference(scenario, reference, robot):
+    """``scenario`` following ``reference`` (None: unchanged), bound to ``robot`` and checked.
+
+    The joints are matched by name, the values and limits checked (``check``) before any run;
+    the initial tracking error is kept (:meth:`~ftc_pin.sim.scenario.Scenario.tracking`).
+
+    Raises:
+        InvalidReference: a missing or extra joint, degrees for radians; ReferenceBeyondLimits:
+            a sample beyond the arm's limits (each named).
+    """
+    if reference is None:
+        return scenario
+    bound = reference.bound_to(robot)
+    bound.check(robot)
+    print(f"reference: {bound.source}, {len(bound.times)} samples over {bound.final_time:g} s "
+          f"(joints matched by name: {', '.join(bound.joints or ())})", flush=True)
+    return scenario.tracking(bound)

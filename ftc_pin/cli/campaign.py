@@ -16,6 +16,7 @@ from ftc_pin.cli.args import (
     add_fractional,
     add_lock_and_ee,
     add_plant_arguments,
+    add_reference_arguments,
     bounded_int,
     check_plant_arguments,
     check_run_memory,
@@ -28,8 +29,10 @@ from ftc_pin.cli.args import (
     note_unreached,
     positive_float,
     positive_int,
+    read_reference,
     require_module,
     seed_int,
+    with_reference,
     workers_int,
 )
 from ftc_pin.control.backstepping import PAPER_CONTROLLERS
@@ -40,7 +43,7 @@ logger = logging.getLogger("ftc_pin")
 
 
 def add_arm_arguments(p) -> None:
-    """--paper | --robot NAME | --urdf PATH, plus --lock, --ee, --duration, --dt, --scenario."""
+    """--paper | --robot NAME | --urdf PATH, --lock, --ee, --duration, --dt, --scenario, --reference."""
     group = p.add_mutually_exclusive_group(required=True)
     group.add_argument("--paper", action="store_true",
                        help="the paper's 2-link arm, scenario (Section IV) and gains")
@@ -60,6 +63,7 @@ def add_arm_arguments(p) -> None:
                         "act in every run in addition to each sample's fault (with "
                         "--fault-kinds none: they are the only faults); without [[faults]] a "
                         "run has only its sampled fault")
+    add_reference_arguments(p)
 
 
 def arm_from_args(args):
@@ -78,6 +82,7 @@ def arm_from_args(args):
                              "paper's URDF to change them.")
     if args.scenario is not None:
         read_scenario_file(args.scenario)   # a missing or broken file fails before any loading
+    reference = read_reference(args)
     lock = None if args.lock is None else names("--lock", args.lock)
     if args.paper:
         source = RobotSource("paper")
@@ -104,6 +109,7 @@ def arm_from_args(args):
     if args.scenario:
         scenario, gains = load_scenario_file(args.scenario, scenario, gains)
         scenario.check_joints(model)
+    scenario = with_reference(scenario, reference, model)
     note_unreached(scenario)
     return source, model, scenario, gains
 

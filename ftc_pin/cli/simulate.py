@@ -11,6 +11,7 @@ from ftc_pin.cli.args import (
     add_fractional,
     add_lock_and_ee,
     add_plant_arguments,
+    add_reference_arguments,
     check_plant_arguments,
     check_run_memory,
     controller_list,
@@ -19,8 +20,10 @@ from ftc_pin.cli.args import (
     note_unreached,
     plant_from_args,
     positive_float,
+    read_reference,
     require_browser,
     robot_from_args,
+    with_reference,
 )
 from ftc_pin.control.backstepping import PAPER_CONTROLLERS
 from ftc_pin.control.recovery import Recovery
@@ -90,6 +93,7 @@ def cmd_simulate(args) -> int:
         require_browser("--snapshots")
     if args.scenario is not None:
         load_scenario_file_check(args.scenario)
+    reference = read_reference(args)     # a bad file: one line, before the arm loads
     if args.paper:
         robot, scenario, gains = paper_setting(args)
     else:
@@ -104,6 +108,7 @@ def cmd_simulate(args) -> int:
     if args.scenario:
         scenario, gains = load_scenario_file(args.scenario, scenario, gains)
         scenario.check_joints(robot)
+    scenario = with_reference(scenario, reference, robot)
     check_run_memory(scenario, robot, runs_held=len(kinds))
     note_unreached(scenario)
     plant = plant_from_args(args, robot, args.payload)
@@ -192,6 +197,7 @@ def register(sub) -> None:
                         "(default the paper's three)")
     p.add_argument("--scenario", metavar="FILE.toml",
                    help="TOML file overriding scenario and [gains] fields")
+    add_reference_arguments(p)
     p.add_argument("--duration", type=positive_float, default=30.0, metavar="S",
                    help="simulated time [s] (default 30)")
     p.add_argument("--dt", type=positive_float, default=1e-3, metavar="S",
