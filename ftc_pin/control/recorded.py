@@ -106,8 +106,8 @@ def _times(value, source: str) -> np.ndarray:
     if back.size:
         k = int(back[0]) + 1
         raise InvalidReference(f"{source}: time is not strictly increasing: sample {k} "
-                               f"(t = {t[k]!r} s) is not after sample {k - 1} "
-                               f"(t = {t[k - 1]!r} s); sort the samples and drop repeated "
+                               f"(t = {float(t[k])!r} s) is not after sample {k - 1} "
+                               f"(t = {float(t[k - 1])!r} s); sort the samples and drop repeated "
                                "times.")
     t.flags.writeable = False
     return t

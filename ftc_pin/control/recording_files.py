@@ -22,6 +22,7 @@ accelerations); :class:`~ftc_pin.control.recorded.RecordedReference` checks the 
 from __future__ import annotations
 
 import csv
+import zipfile
 from pathlib import Path
 from typing import NamedTuple
 
@@ -76,7 +77,8 @@ def read_recording(path, *, topic: str | None = None) -> Recording:
             return _npz(path)
     except ReferenceFileError:
         raise
-    except (OSError, UnicodeDecodeError, ValueError, KeyError, EOFError) as exc:
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, EOFError,
+            zipfile.BadZipFile) as exc:
         raise ReferenceFileError(f"cannot read reference file '{path}': "
                                  f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}"
                                  ". Check that it is the file meant, written completely.") from exc
