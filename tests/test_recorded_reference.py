@@ -36,6 +36,8 @@ from ftc_pin.sim.scenario_file import apply_overrides, load_scenario_file, refer
 from ftc_pin.sim.simulator import simulate
 from ftc_pin.sim.stepper import ControllerStepper
 
+pytestmark = pytest.mark.compat  # run at the newest and lowest allowed versions in CI (.ci/run)
+
 T_END, RATE = 2.0, 200          # [s], [Hz]
 FILE_ORDER = ("joint2", "joint1")
 #: Cubic-spline errors at h = 5 ms on these closed forms: v = O(h³ q⁗), a = O(h² q⁗)
