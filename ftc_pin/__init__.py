@@ -23,6 +23,7 @@ _EXPORTS = {
     "DynamicsTerms": "ftc_pin.model.robot_model",
     "Funnel": "ftc_pin.control.funnel",
     "GainSet": "ftc_pin.control.gains",
+    "HoldReference": "ftc_pin.control.waypoints",
     "MujocoOptions": "ftc_pin.plant.mujoco_plant",
     "MujocoPlant": "ftc_pin.plant.mujoco_plant",
     "ObserverGains": "ftc_pin.control.observer",
@@ -33,10 +34,12 @@ _EXPORTS = {
     "register_kernel": "ftc_pin.control.port",
     "build_controller": "ftc_pin.control.registry",
     "PAPER_GAINS": "ftc_pin.presets.paper",
+    "RecordedReference": "ftc_pin.control.recorded",
     "Recovery": "ftc_pin.control.recovery",
     "RobotModel": "ftc_pin.model.robot_model",
     "Scenario": "ftc_pin.sim.scenario",
     "SimResult": "ftc_pin.sim.result",
+    "SinusoidReference": "ftc_pin.control.reference",
     "TwoLinkParameters": "ftc_pin.model.two_link",
     "TwoLinkPointMass": "ftc_pin.model.two_link",
     "controller_names": "ftc_pin.control.registry",
@@ -46,6 +49,7 @@ _EXPORTS = {
     "simulate": "ftc_pin.sim.simulator",
     "two_link_urdf": "ftc_pin.resources",
     "urdf_dir": "ftc_pin.resources",
+    "WaypointReference": "ftc_pin.control.waypoints",
 }
 
 __all__ = ["FtcPinError", *sorted(_EXPORTS)]
@@ -72,12 +76,15 @@ if TYPE_CHECKING:   # for type checkers and IDEs: the same names, eagerly
     from ftc_pin.control.gains import GainSet  # noqa: F401
     from ftc_pin.control.observer import ObserverGains  # noqa: F401
     from ftc_pin.control.port import Controller, register_kernel  # noqa: F401
+    from ftc_pin.control.recorded import RecordedReference  # noqa: F401
     from ftc_pin.control.recovery import Recovery  # noqa: F401
+    from ftc_pin.control.reference import SinusoidReference  # noqa: F401
     from ftc_pin.control.registry import (  # noqa: F401
         build_controller,
         controller_names,
         register_controller,
     )
+    from ftc_pin.control.waypoints import HoldReference, WaypointReference  # noqa: F401
     from ftc_pin.model.robot_model import DynamicsTerms, RobotModel, example_robot_names  # noqa: F401
     from ftc_pin.model.two_link import TwoLinkParameters, TwoLinkPointMass  # noqa: F401
     from ftc_pin.plant.mujoco_plant import MujocoOptions, MujocoPlant  # noqa: F401
