@@ -303,7 +303,17 @@ BAD_FILES = [
                           "/chatter (std_msgs/msg/String)"]),
     ("bag of two topics", lambda d: write_bag(d / "bag", topics=("/a", "/b")),
      ReferenceFileError, ["2 trajectory topics (/a, /b)", "give the one"]),
+    ("folder not a bag", lambda d: d, ReferenceFileError, ["is a folder but not a ROS 2 bag",
+                                                           "no metadata.yaml"]),
+    ("damaged bag", lambda d: _damage(write_bag(d / "bag")), ReferenceFileError,
+     ["cannot read ROS 2 bag", "rosbag2 folder"]),
 ]
+
+
+def _damage(bag):
+    mcap = next(bag.glob("*.mcap"))
+    mcap.write_bytes(mcap.read_bytes()[:200])
+    return bag
 
 
 @pytest.mark.parametrize("case, make, error, words", BAD_FILES, ids=[c[0] for c in BAD_FILES])
@@ -531,3 +541,17 @@ def test_cli_reference_file(tmp_path):
 def test_every_error_is_an_ftc_pin_error():
     assert issubclass(ReferenceFileError, InvalidReference)
     assert issubclass(ReferenceFileError, FtcPinError)
+
+
+def test_a_joint_whose_range_passes_2pi_may_be_recorded_there(arm):
+    """A URDF range of ±4π: 7 rad is a position, not degrees; 13 rad (past the range) is."""
+    model = arm.model.copy()
+    model.lowerPositionLimit[:] = -4 * math.pi
+    model.upperPositionLimit[:] = 4 * math.pi
+    wide = ftc_pin.RobotModel(model, name="wide")
+    t = np.linspace(0.0, 20.0, 11)
+    q = np.stack([np.linspace(0.0, 7.0, 11), np.zeros(11)], axis=1)
+    _ref(("joint1", "joint2"), q, t).check(wide)
+    q[-1, 0] = 13.0
+    with pytest.raises(InvalidReference, match="joint 'joint1' is 13 at sample 10.*degrees"):
+        _ref(("joint1", "joint2"), q, t).check(wide)

@@ -50,7 +50,7 @@ from typing import Any
 import numpy as np
 
 from ftc_pin._validation import given, numeric_array
-from ftc_pin.control.reference import ReferenceSample, check_samples
+from ftc_pin.control.reference import ReferenceSample, _position_limits, check_samples
 from ftc_pin.exceptions import InvalidReference
 from ftc_pin.model.units import units_of
 
@@ -118,6 +118,18 @@ def _continuous(model) -> set[int]:
     if getattr(model, "is_euclidean", True):
         return set()
     return {j.idx_v for j in model.model.joints[1:] if j.nq == 2 and j.nv == 1}
+
+
+def _range_reach(model, nv: int) -> np.ndarray:
+    """max(|lower|, |upper|) of each one-coordinate joint's finite range [rad], 0 where none.
+
+    A joint whose URDF range itself reaches past 2π (±4π on some arms) may be recorded there,
+    so the degrees test of :meth:`RecordedReference.check` starts beyond its range.
+    """
+    out = np.zeros(nv)
+    for iv, _, _, lo, hi in _position_limits(model):
+        out[iv] = max(abs(lo), abs(hi))
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -296,7 +308,8 @@ class RecordedReference:
         """Refuse a recording that does not fit ``model``, before any run.
 
         Joints matched by name (:meth:`bound_to`); a revolute (not continuous) joint whose
-        recorded value exceeds 2π in magnitude (degrees given for radians); and the samples
+        recorded value exceeds 2π in magnitude, and its URDF range (degrees given for
+        radians); and the samples
         — positions and velocities at every t_k — against the URDF's limits
         (:func:`~ftc_pin.control.reference.check_samples`).
 
@@ -311,11 +324,12 @@ class RecordedReference:
         q = ref.positions[:, cols]
         units = units_of(model, len(names))
         spinning = _continuous(model)
+        reach = _range_reach(model, len(names))
         for j, name in enumerate(names):
             if units[j].kind != "revolute" or j in spinning:
                 continue
             k = int(np.argmax(np.abs(q[:, j])))
-            if abs(q[k, j]) > DEGREES_THRESHOLD:
+            if abs(q[k, j]) > max(DEGREES_THRESHOLD, reach[j]):
                 raise InvalidReference(
                     f"{ref.source}: joint '{name}' is {q[k, j]:.6g} at sample {k} "
                     f"(t = {ref.times[k]:g} s), beyond 2π for a revolute joint: it looks like "

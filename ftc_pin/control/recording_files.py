@@ -156,14 +156,22 @@ def _bag(path: Path, topic: str | None) -> Recording:
     from rosbags.highlevel import AnyReader, AnyReaderError
 
     folder = path.parent if path.is_file() and (path.parent / "metadata.yaml").is_file() else path
+    if folder.is_dir() and not (folder / "metadata.yaml").is_file():
+        raise ReferenceFileError(f"'{folder}' is a folder but not a ROS 2 bag (no metadata.yaml); "
+                                 "give a rosbag2 folder, a .csv or an .npz.")
     try:
         with AnyReader([folder]) as reader:
             conns = _topic(reader, folder, topic)
             messages = [(stamp, reader.deserialize(raw, conn.msgtype))
                         for conn, stamp, raw in reader.messages(connections=conns)]
             kind, name = conns[0].msgtype, conns[0].topic
-    except AnyReaderError as exc:
-        raise ReferenceFileError(f"cannot read ROS 2 bag '{folder}': {exc}. Give a rosbag2 "
+    except ReferenceFileError:
+        raise
+    except Exception as exc:   # rosbags' own errors (reader, storage, serde) have no common base
+        if not (isinstance(exc, AnyReaderError) or type(exc).__module__.startswith("rosbags")):
+            raise
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ReferenceFileError(f"cannot read ROS 2 bag '{folder}': {first}. Give a rosbag2 "
                                  "folder (metadata.yaml and its .mcap or .db3).") from exc
     source = f"'{folder}' topic {name}"
     if not messages:
