@@ -4,7 +4,7 @@ Every fixture is written here from closed forms whose derivatives are exact: joi
 rest-to-rest move (minimum jerk, 0 → 0.6 rad in 2 s), joint2 0.4 sin(πt) over one period (zero
 acceleration at both ends, as the natural spline assumes there). The files give the joints in
 the order (joint2, joint1), so a column order taken for the arm's would be caught. The bags are
-written with rosbags' own Writer (MCAP storage).
+written with rosbags' own Writer (MCAP storage, and one sqlite3).
 """
 
 from __future__ import annotations
@@ -95,8 +95,10 @@ def _typestore():
     return get_typestore(Stores.ROS2_HUMBLE)
 
 
-def write_bag(path, *, kind="joint_state", topics=("/joint_states",), stamp0=1_700_000_000):
-    """A rosbag2 MCAP bag of JointState messages (one per sample) or one JointTrajectory."""
+def write_bag(path, *, kind="joint_state", topics=("/joint_states",), stamp0=1_700_000_000,
+              storage="MCAP"):
+    """A rosbag2 bag (MCAP or SQLITE3) of JointState messages (one per sample) or one
+    JointTrajectory."""
     from rosbags.rosbag2 import StoragePlugin, Writer
 
     ts = _typestore()
@@ -105,7 +107,7 @@ def write_bag(path, *, kind="joint_state", topics=("/joint_states",), stamp0=1_7
     Time, Duration = ts.types["builtin_interfaces/msg/Time"], ts.types["builtin_interfaces/msg/Duration"]
     Header = ts.types["std_msgs/msg/Header"]
     empty = np.array([], dtype=float)
-    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+    with Writer(path, version=9, storage_plugin=getattr(StoragePlugin, storage)) as writer:
         for topic in topics:
             if kind == "joint_state":
                 JS = ts.types["sensor_msgs/msg/JointState"]
@@ -144,6 +146,7 @@ WRITERS = {
     "npz": lambda d: write_npz(d / "rec.npz"),
     "bag_joint_state": lambda d: write_bag(d / "bag"),
     "bag_trajectory": lambda d: write_bag(d / "bag", kind="trajectory"),
+    "bag_sqlite3": lambda d: write_bag(d / "bag", storage="SQLITE3"),
 }
 
 
