@@ -169,6 +169,7 @@ def test_each_format_lands_on_the_right_joints_by_name(kind, tmp_path, arm):
     spline, within the stated tolerances; the (joint2, joint1) columns land on joint2, joint1."""
     ref = RecordedReference.from_file(WRITERS[kind](tmp_path)).bound_to(arm)
     assert isinstance(ref, Reference) and ref.joints == ("joint1", "joint2")
+    assert ref.topic == ("/joint_states" if kind.startswith("bag") else None)   # the one chosen
     t = sample_times()
     q, v, a = closed_form(t)
     centre = ref.centre_for(arm)
@@ -331,7 +332,7 @@ def test_bad_files_are_refused_in_one_line(case, make, error, words, tmp_path):
 def _ref(names, q, t=None):
     q = np.asarray(q, dtype=float)
     t = np.linspace(0.0, 2.0, len(q)) if t is None else t
-    return RecordedReference(times=t, names=names, positions=q, source="'rec.csv'")
+    return RecordedReference(times=t, names=names, positions=q, path="rec.csv")
 
 
 def test_joints_missing_or_extra_are_refused_by_name(arm):
@@ -450,7 +451,8 @@ def test_toml_file_kind_round_trip(tmp_path, arm):
                     bound(back.reference, arm).sample_many(grid, 2)):
         assert np.array_equal(x, y)
     with pytest.raises(ScenarioError, match="no .reference. table"):
-        reference_table(_ref(("joint1", "joint2"), np.zeros((2, 2))))
+        reference_table(RecordedReference(times=[0, 1], names=("joint1", "joint2"),
+                                          positions=np.zeros((2, 2))))
 
 
 BAD_TOML = [

@@ -149,9 +149,8 @@ class RecordedReference:
         ignore_extra: drop recorded joints the arm does not control (else refused by name).
         smoothing: λ >= 0 of the cubic smoothing spline when only positions are given
             (0: the natural cubic spline through every sample).
-        source: what the messages call the recording (its file, and topic).
-        path: the file it was read from (for the TOML form), or None.
-        topic: the bag topic it was read from, or None.
+        path: the file it was read from (messages name it; the TOML form), or None.
+        topic: the bag topic it was read from (the one chosen when the bag had one), or None.
     """
 
     times: np.ndarray
@@ -162,7 +161,6 @@ class RecordedReference:
     joints: tuple[str, ...] | None = None
     ignore_extra: bool = False
     smoothing: float = 0.0
-    source: str = "the recorded reference"
     path: str | None = None
     topic: str | None = None
     _columns: np.ndarray = field(init=False, repr=False, compare=False)
@@ -170,6 +168,12 @@ class RecordedReference:
 
     def __post_init__(self):
         src = self.source
+        if self.path is not None:
+            object.__setattr__(self, "path", str(self.path))
+        if self.topic is not None and not isinstance(self.topic, str):
+            raise InvalidReference(f"topic must be a string, got {given(self.topic)}.")
+        if self.joints is not None:
+            object.__setattr__(self, "joints", _names(self.joints, "the arm's joints"))
         times = _times(self.times, src)
         names = _names(self.names, src)
         shape = (times.size, len(names))
@@ -203,8 +207,7 @@ class RecordedReference:
         """Column of each of ``joints`` (missing and extra joints refused by name)."""
         if self.joints is None:
             return np.arange(len(self.names))
-        joints = tuple(self.joints)
-        object.__setattr__(self, "joints", joints)
+        joints = self.joints
         missing = [j for j in joints if j not in self.names]
         if missing:
             raise InvalidReference(
@@ -254,6 +257,13 @@ class RecordedReference:
         if joints == self.joints:
             return self
         return replace(self, joints=joints)
+
+    @property
+    def source(self) -> str:
+        """What the messages call the recording: its file (and topic), or "the recorded reference"."""
+        if self.path is None:
+            return "the recorded reference"
+        return f"'{self.path}'" + (f" topic {self.topic}" if self.topic else "")
 
     @property
     def final_time(self) -> float:
@@ -366,8 +376,8 @@ class RecordedReference:
         rec = read_recording(path, topic=topic)
         ref = cls(times=rec.times, names=rec.names, positions=rec.positions,
                   velocities=rec.velocities, accelerations=rec.accelerations,
-                  ignore_extra=ignore_extra, smoothing=smoothing, source=rec.source,
-                  path=str(path), topic=topic)
+                  ignore_extra=ignore_extra, smoothing=smoothing, path=str(path),
+                  topic=rec.topic)
         return ref if joints is None else ref.bound_to(joints)
 
 

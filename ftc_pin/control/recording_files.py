@@ -40,7 +40,7 @@ class Recording(NamedTuple):
     """What a file holds (shapes: m samples, n joints).
 
     times (m,) [s]; names (n,); positions (m, n); velocities and accelerations (m, n) or
-    None; source, what messages call it.
+    None; source, what messages call it; topic, the bag topic read (None for a file).
     """
 
     times: np.ndarray
@@ -49,6 +49,7 @@ class Recording(NamedTuple):
     velocities: np.ndarray | None
     accelerations: np.ndarray | None
     source: str
+    topic: str | None = None
 
 
 def read_recording(path, *, topic: str | None = None) -> Recording:
@@ -176,9 +177,8 @@ def _bag(path: Path, topic: str | None) -> Recording:
     source = f"'{folder}' topic {name}"
     if not messages:
         raise ReferenceFileError(f"{source} has no messages.")
-    if kind == JOINT_STATE:
-        return _joint_states(messages, source)
-    return _trajectory(messages, source)
+    rec = _joint_states(messages, source) if kind == JOINT_STATE else _trajectory(messages, source)
+    return rec._replace(topic=name)
 
 
 def _topic(reader, folder: Path, topic: str | None) -> list:

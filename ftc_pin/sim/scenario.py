@@ -62,7 +62,8 @@ class Scenario:
         dt: fixed step [s]; the controller is evaluated once per step and held.
         integrator: "euler", "ode3" (Simulink's ode3, the paper's) or "rk4".
         reference: the reference trajectory: any :class:`~ftc_pin.control.reference.Reference`
-            (a sinusoid, a set-point, waypoints: :mod:`ftc_pin.control.waypoints`).
+            (a sinusoid, a set-point, waypoints: :mod:`ftc_pin.control.waypoints`; a recorded
+            trajectory: :mod:`ftc_pin.control.recorded`).
         initial_offset: x1(0) as a tangent offset from the reference centre,
             shape (nv,) [rad]; None starts on the reference (q0 = q_d(0)).
         initial_velocity: x2(0), shape (nv,) [rad/s]; None means zero.
@@ -109,7 +110,8 @@ class Scenario:
                      self.memory_estimate(1, 1), "Use a larger dt or a shorter duration.")
         if not isinstance(self.reference, Reference):
             raise InvalidType(f"reference must be a reference (SinusoidReference, HoldReference, "
-                              f"WaypointReference...), got {given(self.reference)}.")
+                              f"WaypointReference, RecordedReference...), got "
+                              f"{given(self.reference)}.")
         text("integrator", self.integrator)
         tableau(self.integrator)
         try:
