@@ -303,6 +303,34 @@ def _cases() -> list[Case]:
                                      "--out", Tmp("o")), needle=("toml",)),
     ]
 
+    # --- recorded references (--reference FILE): refused before any run, no output written
+    def rec(name, text):
+        return File(name, "t,joint1,joint2\n" + text)
+
+    for name, ref, needle in (
+            ("missing", Tmp("none.csv"), "not found"),
+            ("folder", Dir("refdir"), "not a ROS 2 bag"),
+            ("unknown-kind", File("r.txt", "t,joint1\n0,0\n1,0\n"), "unknown kind"),
+            ("one-sample", rec("one.csv", "0,0,0\n"), "at least 2"),
+            ("time-back", rec("back.csv", "0,0,0\n1,0,0\n0.5,0,0\n"),
+             "not strictly increasing"),
+            ("nan", rec("nan.csv", "0,0,0\n1,nan,0\n"), "joint 'joint1' at sample 1"),
+            ("not-a-number", rec("text.csv", "0,0,0\n1,x,0\n"), "not a number"),
+            ("degrees", rec("deg.csv", "0,0,0\n1,0,45\n"), "looks like degrees"),
+            ("beyond-limit", rec("far.csv", "0,0,0\n1,0,3.3\n"), "upper position limit"),
+            ("missing-joint", File("j1.csv", "t,joint1\n0,0\n1,0.1\n"), "no column for joint"),
+            ("extra-joint", File("j3.csv", "t,joint1,joint2,finger\n0,0,0,0\n1,0,0,0\n"),
+             "does not control")):
+        out.append(Case(f"reference:{name}", "reference",
+                        (*sim, "--reference", ref, "--out", Tmp("o")), needle=(needle,),
+                        tags={"absent": ("o",)}))
+    out.append(Case("reference:topic-alone", "reference",
+                    (*sim, "--reference-topic", "/js", "--out", Tmp("o")),
+                    needle=("needs --reference FILE",)))
+    out.append(Case("reference:toml-no-path", "reference",
+                    (*sim, "--scenario", File("file.toml", '[reference]\nkind = "file"\n'),
+                     "--out", Tmp("o")), needle=("needs path",)))
+
     # --- output paths (all refused before any simulation runs)
     out += [
         Case("path:simulate-out-file", "path", (*sim, "--out", File("taken.txt", "x")),
