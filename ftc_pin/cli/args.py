@@ -351,9 +351,9 @@ def read_reference(args):
 
     path = getattr(args, "reference", None)
     if path is None:
-        extra = [flag for flag, on in (("--reference-topic", args.reference_topic is not None),
-                                       ("--reference-ignore-extra", args.reference_ignore_extra))
-                 if on]
+        extra = [flag for flag, on in (
+            ("--reference-topic", getattr(args, "reference_topic", None) is not None),
+            ("--reference-ignore-extra", getattr(args, "reference_ignore_extra", False))) if on]
         if extra:
             raise UsageError(f"{' and '.join(extra)} {'needs' if len(extra) == 1 else 'need'} "
                              "--reference FILE; add it, or drop "
