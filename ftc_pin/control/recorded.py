@@ -44,6 +44,7 @@ a continuous joint's recorded angle may wind past ±π.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -179,6 +180,8 @@ class RecordedReference:
         shape = (times.size, len(names))
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "names", names)
+        if self.positions is None:
+            raise InvalidReference(f"{src}: no positions; give q, one row per sample.")
         for what in ("positions", "velocities", "accelerations"):
             value = getattr(self, what)
             if value is not None:
@@ -190,8 +193,8 @@ class RecordedReference:
             raise InvalidReference(f"ignore_extra must be true or false, got "
                                    f"{given(self.ignore_extra)}.")
         lam = self.smoothing
-        if isinstance(lam, bool) or not isinstance(lam, (int, float)) or not lam >= 0 \
-                or not math.isfinite(lam):
+        if isinstance(lam, (bool, np.bool_)) or not isinstance(lam, numbers.Real) \
+                or not lam >= 0 or not math.isfinite(lam):
             raise InvalidReference(f"smoothing must be a finite number >= 0 (0: interpolate), "
                                    f"got {given(lam)}.")
         if lam > 0 and times.size < 5:
