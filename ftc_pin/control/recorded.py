@@ -51,7 +51,7 @@ from typing import Any
 import numpy as np
 
 from ftc_pin._validation import given, numeric_array
-from ftc_pin.control.reference import ReferenceSample, _position_limits, check_samples
+from ftc_pin.control.reference import ReferenceSample, check_samples, position_ranges
 from ftc_pin.exceptions import InvalidReference
 from ftc_pin.model.units import units_of
 
@@ -128,7 +128,7 @@ def _range_reach(model, nv: int) -> np.ndarray:
     so the degrees test of :meth:`RecordedReference.check` starts beyond its range.
     """
     out = np.zeros(nv)
-    for iv, _, _, lo, hi in _position_limits(model):
+    for iv, _, _, lo, hi in position_ranges(model):
         out[iv] = max(abs(lo), abs(hi))
     return out
 

@@ -81,7 +81,7 @@ def bound(reference, model):
     return reference if bind is None else bind(model)
 
 
-def _position_limits(model) -> list[tuple[int, int, str, float, float]]:
+def position_ranges(model) -> list[tuple[int, int, str, float, float]]:
     """(v index, q index, joint name, lower, upper) of each one-coordinate joint with a range."""
     lower = getattr(model, "lower_position_limit", None)
     upper = getattr(model, "upper_position_limit", None)
@@ -127,7 +127,7 @@ def check_samples(model, centre: np.ndarray, sample: ReferenceSample,
             raise ReferenceBeyondLimits(names[j], where(int(k)), "value", float(arr[k, j]),
                                         math.nan, "Give finite numbers (no NaN or inf).")
     offset = sample.offset
-    for iv, iq, name, lo, hi in _position_limits(model):
+    for iv, iq, name, lo, hi in position_ranges(model):
         c = float(centre[iq])
         if not lo - 1e-9 <= c <= hi + 1e-9:
             continue
