@@ -8,7 +8,8 @@ sinusoids around a home pose that stay inside the position limits.
 References are expressed as a tangent offset δ(t) from a centre
 configuration: q_d(t) = centre ⊕ δ(t), so continuous joints (nq ≠ nv) work.
 Every kind (this module's sinusoid; the set-point and the waypoints of
-:mod:`ftc_pin.control.waypoints`) satisfies the :class:`Reference` protocol, and
+:mod:`ftc_pin.control.waypoints`; the recorded trajectory of :mod:`ftc_pin.control.recorded`,
+bound to an arm's joints by name with :func:`bound`) satisfies the :class:`Reference` protocol, and
 :func:`check_samples` is the one check of a reference's samples against an arm's
 limits (docs/design.md §10).
 """
@@ -65,7 +66,22 @@ class Reference(Protocol):
         """
 
 
-def _position_limits(model) -> list[tuple[int, int, str, float, float]]:
+def bound(reference, model):
+    """``reference`` ready to sample for ``model``: named columns put in its joint order.
+
+    A recorded trajectory names its columns by joint
+    (:meth:`~ftc_pin.control.recorded.RecordedReference.bound_to` matches them to
+    ``model.joint_names``); every other kind has one value per joint already and is returned
+    unchanged. The simulator, the step API and the scenario call this before they sample.
+
+    Raises:
+        InvalidReference: a recorded reference whose joints do not match the arm's (named).
+    """
+    bind = getattr(reference, "bound_to", None)
+    return reference if bind is None else bind(model)
+
+
+def position_ranges(model) -> list[tuple[int, int, str, float, float]]:
     """(v index, q index, joint name, lower, upper) of each one-coordinate joint with a range."""
     lower = getattr(model, "lower_position_limit", None)
     upper = getattr(model, "upper_position_limit", None)
@@ -111,7 +127,7 @@ def check_samples(model, centre: np.ndarray, sample: ReferenceSample,
             raise ReferenceBeyondLimits(names[j], where(int(k)), "value", float(arr[k, j]),
                                         math.nan, "Give finite numbers (no NaN or inf).")
     offset = sample.offset
-    for iv, iq, name, lo, hi in _position_limits(model):
+    for iv, iq, name, lo, hi in position_ranges(model):
         c = float(centre[iq])
         if not lo - 1e-9 <= c <= hi + 1e-9:
             continue
