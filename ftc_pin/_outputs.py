@@ -21,6 +21,12 @@ The rule every command follows (README, "Exit codes and output files"):
   ``--force`` too: ``--force`` replaces only that command's own earlier files,
   and removes those of them this run did not write again (a ``bceso.npz`` from
   an earlier three-controller run). Anything else in the folder is never touched.
+* **Folder outputs** (a rosbag2 bag: ``metadata.yaml`` and a ``.mcap`` file): declared as
+  ``folders``, written whole into a temporary folder and renamed into place
+  (:func:`atomic_write_tree`); each file in it is a manifest entry. Such a folder is ftc_pin's
+  only when it holds at least one file and every file in it (a link included) is this command's,
+  unchanged; anything else there (a user's file, an empty folder, a link, a plain file at that
+  name) is refused, with ``--force`` too, and the folder is never touched.
 
 A floor module: standard library only (no NumPy, Pinocchio or numba).
 """
@@ -101,6 +107,55 @@ def atomic_write(path, writer: Callable[[Path], object]) -> Path:
         raise WriteFailed(path, "nothing was written (0 bytes)")
     if folder is not None:
         folder.record(path)
+    return path
+
+
+def atomic_write_tree(path, writer: Callable[[Path], object]) -> Path:
+    """Write the folder ``path`` through ``writer(new_path)`` and rename it into place; returns ``path``.
+
+    ``writer`` creates the folder ``new_path`` (absent when it is called; a temporary folder's
+    child with ``path``'s name, so a rosbag2 writer names its files after it). An earlier folder
+    at ``path`` is swapped out and removed only after the new one is in place. In an active
+    :class:`OutputFolder`, the earlier folder must be this command's own (every file in it,
+    unchanged: :meth:`OutputFolder.claim_tree`), and each new file is recorded in its manifest.
+
+    Raises:
+        OutputPathError: ``path`` holds anything ftc_pin may not replace.
+        WriteFailed: the write failed or made no files; nothing is left behind.
+    """
+    path = Path(path)
+    folder = _folder_for(path)
+    if folder is None and os.path.lexists(path):
+        raise OutputPathError(path, "exists; write the folder through an OutputFolder, which "
+                                    "replaces only ftc_pin's own, or choose another name.")
+    if folder is not None:
+        folder.claim_tree(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        work = Path(tempfile.mkdtemp(dir=path.parent, prefix=_TMP_PREFIX, suffix="-" + path.name))
+    except OSError as exc:
+        raise WriteFailed(path, exc) from exc
+    try:
+        new = work / path.name
+        writer(new)
+        files = [p for p in new.rglob("*") if p.is_file()] if new.is_dir() else []
+        if not any(p.stat().st_size for p in files):
+            raise WriteFailed(path, "nothing was written (no files, or only empty ones)")
+        for p in files:
+            os.chmod(p, _FILE_MODE)
+        if os.path.lexists(path):
+            os.replace(path, work / ".old")
+        os.replace(new, path)
+    except OSError as exc:
+        raise WriteFailed(path, exc) from exc
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    if folder is not None:
+        name = _where(path).relative_to(folder.resolved).as_posix()
+        folder.forget_tree(name)
+        for p in sorted(path.rglob("*")):
+            if p.is_file():
+                folder.record(p)
     return path
 
 
@@ -248,6 +303,8 @@ class OutputFolder:
         names: files (relative paths, "/" separated) the command may write.
         patterns: ``fnmatch`` patterns for files whose names depend on the run
             ("snapshots/*.png").
+        folders: folders (relative paths) the command writes whole (``ftbceso_bag``:
+            :func:`atomic_write_tree`); each file in one counts as declared.
         force: replace the command's own earlier files.
         require_empty: refuse a folder that holds anything unless ``force``
             (a run folder); otherwise only the declared paths are checked.
@@ -261,8 +318,8 @@ class OutputFolder:
     """
 
     def __init__(self, path, *, command: str, names: Iterable[str] = (),
-                 patterns: Iterable[str] = (), force: bool = False, require_empty: bool = False,
-                 resume: bool = False, option: str = "--out"):
+                 patterns: Iterable[str] = (), folders: Iterable[str] = (), force: bool = False,
+                 require_empty: bool = False, resume: bool = False, option: str = "--out"):
         from ftc_pin._validation import output_dir
 
         self.path = output_dir(path, option, force=True)   # a file, under a file, unwritable
@@ -271,6 +328,7 @@ class OutputFolder:
         self.require_empty = require_empty
         self.names = tuple(names)
         self.patterns = tuple(patterns)
+        self.folders = tuple(folders)
         self.written: list[str] = []
         self.manifest = _read_manifest(self.path)
         self._check(require_empty)
@@ -278,7 +336,23 @@ class OutputFolder:
     # ----------------------------------------------------------------- the rule
 
     def _declared(self, name: str) -> bool:
-        return name in self.names or any(fnmatch.fnmatch(name, p) for p in self.patterns)
+        return name in self.names or any(fnmatch.fnmatch(name, p) for p in self.patterns) or \
+            any(name == f or name.startswith(f + "/") for f in self.folders)
+
+    def _tree(self, name: str) -> list[str]:
+        """What stands at the folder output ``name``: the files (and links) in it, "/"-separated.
+
+        ``[name]`` itself when it is not a plain folder (a file or a link, never ftc_pin's as a
+        folder) or an empty one (ftc_pin never leaves one); ``[]`` when nothing is there.
+        """
+        target = self.path / name
+        if not os.path.lexists(target):
+            return []
+        if target.is_symlink() or not target.is_dir():
+            return [name]
+        inside = sorted(p.relative_to(self.path).as_posix() for p in target.rglob("*")
+                        if p.is_symlink() or not p.is_dir())
+        return inside or [name]
 
     def _plain_file(self, name: str) -> bool:
         """True when ``name`` is a plain file inside the folder (not a link, nor under one outside)."""
@@ -310,6 +384,8 @@ class OutputFolder:
     def _existing(self) -> list[str]:
         """Declared paths that exist now (pattern matches included), "/"-separated, sorted."""
         found = {n for n in self.names if os.path.lexists(self.path / n)}
+        for f in self.folders:
+            found.update(self._tree(f))
         if self.patterns and self.path.is_dir():
             for p in self.path.rglob("*"):
                 rel = p.relative_to(self.path).as_posix()
@@ -362,6 +438,21 @@ class OutputFolder:
             raise OutputPathError(path, self._foreign_reason([name]))
         if not self._declared(name):
             logger.debug("%s writes %s, which it did not declare", self.command, name)
+
+    def claim_tree(self, path: Path) -> None:
+        """Refuse to replace the folder ``path`` unless it is absent or wholly this command's."""
+        name = _where(path).relative_to(self.resolved).as_posix()
+        foreign = [n for n in self._tree(name) if n not in self.written and not self.owned(n)]
+        if foreign:
+            raise OutputPathError(self.path / foreign[0], self._foreign_reason(foreign))
+        if not self._declared(name):
+            logger.debug("%s writes %s/, which it did not declare", self.command, name)
+
+    def forget_tree(self, name: str) -> None:
+        """Drop the manifest's entries under the folder output ``name`` (it was just replaced)."""
+        for key in [k for k in self.manifest if k.startswith(name + "/")]:
+            del self.manifest[key]
+        self.written[:] = [k for k in self.written if not k.startswith(name + "/")]
 
     # ------------------------------------------------------------- the manifest
 
@@ -459,5 +550,5 @@ def remove_tree(path) -> None:
     shutil.rmtree(path, ignore_errors=True)
 
 
-__all__ = ["MANIFEST", "OutputFolder", "atomic_write", "save_figure", "unchanged_since_written",
-           "write_bytes", "write_text", "writing_into"]
+__all__ = ["MANIFEST", "OutputFolder", "atomic_write", "atomic_write_tree", "save_figure",
+           "unchanged_since_written", "write_bytes", "write_text", "writing_into"]

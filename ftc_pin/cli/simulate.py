@@ -37,6 +37,7 @@ from ftc_pin.experiments.arm_runs import (
 from ftc_pin.model.loading import load_robot
 from ftc_pin.model.payload import with_payload
 from ftc_pin.presets.arms import default_gains, default_scenario
+from ftc_pin.sim.bag import bag_name
 
 
 def showcase(arm: str, argv=None, description: str = "") -> int:
@@ -84,8 +85,9 @@ def cmd_simulate(args) -> int:
     check_plant_arguments(args)
     kinds = PAPER_CONTROLLERS if args.controller is None else args.controller
     names, patterns = run_files(kinds, snapshots=args.snapshots)
+    bags = tuple(bag_name(k) for k in kinds) if args.bag else ()
     folder = OutputFolder(args.out, command="simulate", names=names, patterns=patterns,
-                          force=args.force, require_empty=True)
+                          folders=bags, force=args.force, require_empty=True)
     if args.snapshots:
         require_browser("--snapshots")
     if args.scenario is not None:
@@ -137,15 +139,40 @@ def cmd_simulate(args) -> int:
 
             visual = robot if args.paper else robot_from_args(args, load_visuals=True)[0]
             snap.write_run_snapshots(visual, run["results"][kinds[-1]], scenario.stages, out)
+        if args.bag:
+            bag_seconds = write_bags(run["results"], robot, out, scenario)
     print(summary_table(summary))
     print(f"wrote {out}/metrics.json, npz and fig4-8.png ({summary['wall_time_s']:.1f} s)")
     if args.snapshots:
         print(f"wrote {out}/snapshots.png (key moments), {out}/snapshots/*.png and "
               f"{out}/replay.html")
+    if args.bag:
+        print(f"wrote {', '.join(f'{out}/{bag_name(k)}/' for k in kinds)} (ROS 2 bags, MCAP; "
+              f"{bag_seconds:.1f} s)")
     if diverged(summary):      # stopped or degenerate: one line naming each and why
         print(failure_line(summary), file=sys.stderr)
         return EXIT_RUN_FAILED
     return 0
+
+
+def write_bags(results: dict, robot, out, scenario) -> float:
+    """``--bag``: one rosbag2 bag per controller (``<controller>_bag/``) and their provenance.
+
+    Returns the wall time the bags took [s].
+    """
+    from ftc_pin.provenance import write_provenance
+    from ftc_pin.sim.bag import write_bag
+
+    start = time.perf_counter()
+    written = []
+    for kind, result in results.items():
+        bag = write_bag(result, out / bag_name(kind), model=robot)
+        written += sorted(p for p in bag.rglob("*") if p.is_file())
+    write_provenance(out, written, settings={
+        "robot": robot.name, "controllers": list(results), "duration": scenario.duration,
+        "dt": scenario.dt, "integrator": scenario.integrator,
+        "bag": "rosbag2 (MCAP, ROS 2 Humble types): docs/design.md §12"})
+    return time.perf_counter() - start
 
 
 def paper_setting(args):
@@ -205,6 +232,10 @@ def register(sub) -> None:
     add_force(p)
     p.add_argument("--snapshots", action="store_true",
                    help="also render key-moment PNGs and replay.html (needs Chromium)")
+    p.add_argument("--bag", action="store_true",
+                   help="also write each controller's run as a ROS 2 bag, <controller>_bag/ "
+                        "(rosbag2, MCAP: /joint_states, /joint_states_desired, /effort_commands, "
+                        "/diagnostics; docs/design.md §12)")
     p.add_argument("--strict", action="store_true",
                    help="the paper's literal law: no fault-recovery mechanism (docs/recovery.md)")
     p.add_argument("--accommodate", action="store_true",
