@@ -117,6 +117,7 @@ def _check_samples(topics: dict, result) -> None:
         assert [(d.label, d.size) for d in msg.layout.dim] == [("joints", result.nv)]
 
 
+@pytest.mark.compat
 @pytest.mark.parametrize("reader", [_mcap_messages, _rosbags_messages], ids=["mcap", "rosbags"])
 def test_every_sample_reads_back_bit_for_bit(plain_run, two_link_urdf_model, tmp_path, reader):
     """Three topics, one message per sample at round(t·1e9) ns, the result's float64 numbers;
@@ -131,6 +132,7 @@ def test_every_sample_reads_back_bit_for_bit(plain_run, two_link_urdf_model, tmp
     assert "ftc_pin.joint_units" in meta
 
 
+@pytest.mark.compat
 @pytest.mark.parametrize("reader", [_mcap_messages, _rosbags_messages], ids=["mcap", "rosbags"])
 def test_diagnoses_are_diagnostic_arrays_at_their_times(fault_run, tmp_path, reader):
     """The diagnoser's events (detected WARN, diagnosed ERROR, cleared OK, α̂ among the values)

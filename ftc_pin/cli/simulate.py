@@ -37,7 +37,7 @@ from ftc_pin.experiments.arm_runs import (
 from ftc_pin.model.loading import load_robot
 from ftc_pin.model.payload import with_payload
 from ftc_pin.presets.arms import default_gains, default_scenario
-from ftc_pin.sim.bag import bag_name
+from ftc_pin.sim.bag import bag_name, require_bag_writer
 
 
 def showcase(arm: str, argv=None, description: str = "") -> int:
@@ -90,6 +90,8 @@ def cmd_simulate(args) -> int:
                           folders=bags, force=args.force, require_empty=True)
     if args.snapshots:
         require_browser("--snapshots")
+    if args.bag:
+        require_bag_writer()
     if args.scenario is not None:
         load_scenario_file_check(args.scenario)
     if args.paper:

@@ -190,13 +190,21 @@ def stamps_ns(t) -> np.ndarray:
     return np.rint(np.asarray(t, dtype=float) * 1e9).astype(np.int64)
 
 
-def _typestore():
+def require_bag_writer():
+    """(Writer, StoragePlugin, the ROS 2 Humble typestore) of rosbags; a command calls it before any run.
+
+    Imported here, not at module level: ``import ftc_pin`` does not load rosbags.
+
+    Raises:
+        MissingDependency: rosbags is missing or older than 0.10.10 (no ``StoragePlugin`` before
+            0.10.9; 0.10.9's reader skips an MCAP chunk that starts at t = 0, as every bag's does).
+    """
     try:
         from rosbags.rosbag2 import StoragePlugin, Writer
         from rosbags.typesys import Stores, get_typestore
     except ImportError as exc:
-        raise MissingDependency(f"writing a ROS 2 bag needs rosbags ({exc}); install it with "
-                                "`pip install 'rosbags>=0.10,<0.12'`.") from None
+        raise MissingDependency(f"writing a ROS 2 bag needs rosbags >= 0.10.10 ({exc}); install "
+                                "it with `pip install 'rosbags>=0.10.10,<0.12'`.") from None
     return Writer, StoragePlugin, get_typestore(Stores.ROS2_HUMBLE)
 
 
@@ -293,7 +301,7 @@ def write_bag(result, path, *, model=None) -> Path:
     path = Path(path)
     if path.name in ("", ".", ".."):
         raise OutputPathError(path, "is not a folder name; give e.g. out/run_bag.")
-    Writer, StoragePlugin, ts = _typestore()
+    Writer, StoragePlugin, ts = require_bag_writer()
     custom = _custom_data(result, model)
 
     def write(tmp: Path) -> None:
@@ -307,4 +315,5 @@ def write_bag(result, path, *, model=None) -> Path:
 
 
 __all__ = ["BagEvent", "DESIRED_JOINT_STATES", "DIAGNOSTICS", "EFFORT_COMMANDS", "ERROR",
-           "JOINT_STATES", "OK", "WARN", "bag_name", "run_events", "stamps_ns", "write_bag"]
+           "JOINT_STATES", "OK", "WARN", "bag_name", "require_bag_writer", "run_events", "stamps_ns",
+           "write_bag"]
