@@ -160,6 +160,46 @@ def test_diagnoses_are_diagnostic_arrays_at_their_times(fault_run, tmp_path, rea
     assert values["kind"] == first["kind"]
 
 
+FIXTURES = Path(__file__).parent / "fixtures" / "urdf"
+
+
+def _default_run(urdf: str, duration: float = 0.1, effort_limit: float | None = None):
+    from ftc_pin.presets.arms import default_gains, default_scenario
+
+    robot = ftc_pin.RobotModel.from_urdf(FIXTURES / urdf, load_visuals=False)
+    sc = default_scenario(robot, duration=duration, effort_limit=effort_limit)
+    return robot, simulate(default_gains(robot, sc).controller("ftbceso", robot), sc)
+
+
+def test_a_continuous_joint_is_written_as_its_angle(tmp_path):
+    """nq ≠ nv: the continuous joint's (cos θ, sin θ) pair of q is θ = atan2(sin θ, cos θ) in the
+    bag (the result's ``position``), one entry per joint."""
+    import math
+
+    robot, result = _default_run("unaligned_continuous.urdf")
+    assert (robot.nq, robot.nv) == (4, 3)
+    topics = _by_topic(_mcap_messages(write_bag(result, tmp_path / "c_bag", model=robot)))
+    _check_samples(topics, result)
+    theta = np.array([msg.position[0] for _, msg in topics[JOINT_STATES]])
+    atan2 = np.array([math.atan2(s, c) for c, s in result.q[:, :2]])
+    np.testing.assert_allclose(theta, atan2, rtol=0, atol=1e-12)     # Pinocchio's difference
+    assert np.abs(np.diff(theta)).max() > 0 and len(topics[JOINT_STATES][0][1].position) == 3
+
+
+def test_a_prismatic_joint_is_labelled_in_metres(tmp_path):
+    """JointState carries no units: a prismatic joint's entries are m, m/s and N, and the bag's
+    custom_data says so per joint."""
+    from ruamel.yaml import YAML  # rosbags' own dependency
+
+    robot, result = _default_run("prismatic_lift.urdf", duration=0.05, effort_limit=50.0)
+    bag = write_bag(result, tmp_path / "p_bag", model=robot)
+    _check_samples(_by_topic(_mcap_messages(bag)), result)
+    meta = YAML(typ="safe").load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    units = json.loads(meta["custom_data"]["ftc_pin.joint_units"])
+    assert [u["position"] for u in units] == [u.position for u in robot.joint_units]
+    assert "m" in [u["position"] for u in units]
+
+
 def test_a_diverged_run_writes_its_samples_and_the_divergence(two_link_urdf_model, tmp_path):
     """A run that diverges (huge gains, a 50 ms step) is a result: its bag holds every sample
     it has and the divergence as an ERROR status at the divergence time."""
