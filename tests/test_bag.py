@@ -128,8 +128,8 @@ def test_every_sample_reads_back_bit_for_bit(plain_run, two_link_urdf_model, tmp
     assert sorted(topics) == sorted([JOINT_STATES, DESIRED_JOINT_STATES, EFFORT_COMMANDS])
     _check_samples(topics, plain_run)
     meta = (bag / "metadata.yaml").read_text()
-    assert "ftc_pin.controller: ftbceso" in meta and "storage_identifier: mcap" in meta
-    assert "ftc_pin.joint_units" in meta
+    assert "ftc_pin_controller: ftbceso" in meta and "storage_identifier: mcap" in meta
+    assert "ftc_pin_joint_units" in meta
 
 
 @pytest.mark.compat
@@ -195,7 +195,7 @@ def test_a_prismatic_joint_is_labelled_in_metres(tmp_path):
     bag = write_bag(result, tmp_path / "p_bag", model=robot)
     _check_samples(_by_topic(_mcap_messages(bag)), result)
     meta = YAML(typ="safe").load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    units = json.loads(meta["custom_data"]["ftc_pin.joint_units"])
+    units = json.loads(meta["custom_data"]["ftc_pin_joint_units"])
     assert [u["position"] for u in units] == [u.position for u in robot.joint_units]
     assert "m" in [u["position"] for u in units]
 

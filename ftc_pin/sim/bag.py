@@ -37,7 +37,7 @@ Positions are angles: a continuous joint (two entries (cos θ, sin θ) of q, nq 
 as θ = atan2(sin θ, cos θ) ∈ (−π, π], which is what the result's ``position`` holds (q ⊖ neutral,
 :func:`~ftc_pin.sim.simulator.simulate`); a revolute joint's angle is q itself. JointState is
 unit-agnostic: a revolute joint is in rad, rad/s and N·m, a prismatic one in m, m/s and N (the
-bag's ``custom_data`` ``joint_units`` says which, when :func:`write_bag` is given the model).
+bag's ``custom_data`` ``ftc_pin_joint_units`` says which, when :func:`write_bag` is given the model).
 The values are the result's float64 numbers, bit for bit. A diverged run's bag holds the
 samples the run has, and its divergence as an ERROR status.
 """
@@ -210,14 +210,14 @@ def require_bag_writer():
 
 def _custom_data(result, model) -> dict[str, str]:
     """The bag's ``custom_data`` (metadata.yaml): what run it is, as text."""
-    data = {"ftc_pin.robot": str(result.robot), "ftc_pin.controller": str(result.controller),
-            "ftc_pin.dt": repr(float(result.dt)), "ftc_pin.integrator": str(result.integrator),
-            "ftc_pin.status": ("diverged" if result.divergence is not None
+    data = {"ftc_pin_robot": str(result.robot), "ftc_pin_controller": str(result.controller),
+            "ftc_pin_dt": repr(float(result.dt)), "ftc_pin_integrator": str(result.integrator),
+            "ftc_pin_status": ("diverged" if result.divergence is not None
                                else "degenerate" if result.degenerate else "ok")}
     if model is not None:
         from ftc_pin.model.units import units_of
 
-        data["ftc_pin.joint_units"] = json.dumps([u.as_dict() for u in units_of(model)],
+        data["ftc_pin_joint_units"] = json.dumps([u.as_dict() for u in units_of(model)],
                                                  ensure_ascii=False)
     return data
 
@@ -282,7 +282,7 @@ def write_bag(result, path, *, model=None) -> Path:
         path: the bag folder to write (e.g. ``out/ftbceso_bag``); it holds ``metadata.yaml``
             and ``<name>.mcap``. Avoid a ``.bag`` suffix (:func:`bag_name`).
         model: the controlled arm (optional): its joints' units go into the bag's
-            ``custom_data`` (``ftc_pin.joint_units``: rad or m per joint).
+            ``custom_data`` (``ftc_pin_joint_units``: rad or m per joint).
 
     Returns:
         The bag folder's path.
