@@ -287,3 +287,41 @@ def test_simulate_never_touches_a_foreign_bag_folder(tmp_path, capsys, force):
     assert sorted(p.name for p in out.iterdir()) == ["bc_bag"]
     assert (out / "bc_bag" / "metadata.yaml").read_text() == "theirs"
     assert sorted(p.name for p in (out / "bc_bag").iterdir()) == ["metadata.yaml"]
+
+
+def test_campaign_bag_runs_writes_the_chosen_samples(tmp_path, capsys, monkeypatch):
+    """`campaign --bag-runs 1`: sample 1's run of each controller as sample1_<controller>_bag/,
+    the campaign's own (manifest, provenance), bit for bit the sample simulated again; an id
+    outside --runs is refused in one line before any run."""
+    import csv
+
+    import ftc_pin.cli.campaign as cli_campaign
+
+    seen = {}
+    original = cli_campaign.write_sample_bags
+
+    def spy(campaign, *rest):
+        seen["campaign"] = campaign
+        return original(campaign, *rest)
+
+    monkeypatch.setattr(cli_campaign, "write_sample_bags", spy)
+    out = tmp_path / "c"
+    argv = ["campaign", "--paper", "--runs", "2", "--duration", "0.3", "--seed", "3", "--quiet",
+            "--no-plots", "--controllers", "bc,ftbceso", "--out", str(out), "--bag-runs", "1"]
+    assert main(argv) == 0
+    capsys.readouterr()
+    manifest = json.loads((out / MANIFEST).read_text())["files"]
+    names = ["sample1_bc_bag", "sample1_ftbceso_bag"]
+    assert sorted(p.name for p in out.glob("*_bag")) == names
+    files = sorted(f"{n}/{f.name}" for n in names for f in (out / n).iterdir())
+    assert all(manifest[f]["command"] == "campaign" for f in files)
+    assert sorted(json.loads((out / "provenance.json").read_text())["records"][-1]["files"]) == files
+    results = seen["campaign"].sample_results(1)
+    with (out / "runs.csv").open() as fh:
+        rows = {r["controller"]: r for r in csv.DictReader(fh) if r["sample"] == "1"}
+    for kind, result in results.items():
+        _check_samples(_by_topic(_mcap_messages(out / f"sample1_{kind}_bag")), result)
+        assert rows[kind]["status"] == ("ok" if result.divergence is None else "diverged")
+    rc = main([*argv[:-1], "2"])
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert rc == 2 and len(err) == 1 and "--bag-runs 2" in err[0]

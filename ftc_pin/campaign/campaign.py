@@ -348,15 +348,38 @@ class Campaign:
                 continue
             for kind in self.controllers:
                 try:
-                    outcome = run_outcome(self.gains.controller(kind, robot, recovery=recovery),
-                                          scenario,
-                                          None if plant is robot else plant, keep_result=True,
-                                          diagnosis=None if self.diagnose else NO_DIAGNOSIS)
+                    outcome = self._outcome(kind, robot, recovery, scenario, plant)
                 except Exception as exc:  # noqa: BLE001 - an unexpected error: this run's row
                     logger.warning("sample %d, %s failed: %s", s.id, kind, exc)
                     outcome = failed_outcome(exc)
                 rows.append(self._row(s, kind, outcome, limits))
         return rows
+
+    def _outcome(self, kind: str, robot, recovery: Recovery, scenario: Scenario, plant) -> RunOutcome:
+        """One controller's run of one sample (its result kept)."""
+        return run_outcome(self.gains.controller(kind, robot, recovery=recovery), scenario,
+                           None if plant is robot else plant, keep_result=True,
+                           diagnosis=None if self.diagnose else NO_DIAGNOSIS)
+
+    def sample_results(self, sample_id: int) -> dict:
+        """{controller: SimResult} of one sample, simulated again: the runs behind its rows.
+
+        Pure, as :meth:`run_samples` is: the same sample, scenario, plant and law give the same
+        result (``campaign --bag-runs`` writes them as ROS 2 bags). A controller whose run could
+        not start (no result) is left out; a diverged run is kept.
+        """
+        import_laws(self.law_modules)
+        robot = self.robot.load()
+        s = self.sample(sample_id)
+        scenario = self.scenario_for(s, robot)
+        plant = self.robot.plant(s.payload_kg, self.mujoco)
+        recovery = self.recovery()
+        out = {}
+        for kind in self.controllers:
+            result = self._outcome(kind, robot, recovery, scenario, plant).result
+            if result is not None:
+                out[kind] = result
+        return out
 
     def _row(self, s: Sample, kind: str, outcome: RunOutcome,
              limits: dict[str, float] | None = None) -> dict:

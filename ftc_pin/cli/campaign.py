@@ -156,8 +156,10 @@ def cmd_campaign(args) -> int:
     from ftc_pin.control.recovery import check_accommodation
 
     check_plant_arguments(args)
+    bags = bag_runs(args)
     # a campaign resumes in its own folder; a file there it did not write is refused
-    folder = OutputFolder(args.out, command="campaign", names=CAMPAIGN_FILES, resume=True)
+    folder = OutputFolder(args.out, command="campaign", names=CAMPAIGN_FILES, resume=True,
+                          folders=[name for _, name in bags])
     if args.parquet:
         require_module("pyarrow", "--parquet", "parquet")
     check_accommodation(args.accommodate, not args.no_diagnosis,
@@ -205,6 +207,8 @@ def cmd_campaign(args) -> int:
                               scheduler=args.scheduler, progress=not args.quiet,
                               parquet=args.parquet, plots=not args.no_plots,
                               league_command="ftc-pin " + " ".join(sys.argv[1:]))
+        if bags:
+            write_sample_bags(campaign, bags, model, folder.path)
     print(summary_text(result.rows, campaign.controllers))
     print(fault_summary_text(result.rows, campaign.controllers))
     failed = [r for r in result.rows if r["status"] == "error"]
@@ -232,6 +236,64 @@ def cmd_campaign(args) -> int:
         raise RunFailed(f"campaign incomplete: unfinished samples {result.unfinished}; run the "
                         "same command again to resume.")
     return 0
+
+
+def sample_ids(text: str) -> tuple[int, ...]:
+    """--bag-runs IDS: sample ids separated by commas ("0,7")."""
+    import argparse
+
+    try:
+        ids = tuple(int(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"sample ids are whole numbers separated by commas "
+                                         f"(e.g. 0,7), got {text!r}") from None
+    if any(i < 0 for i in ids):
+        raise argparse.ArgumentTypeError(f"sample ids are 0 or more, got {text!r}")
+    return tuple(dict.fromkeys(ids))
+
+
+sample_ids.__name__ = "sample ids"
+
+
+def bag_runs(args) -> list[tuple[int, str]]:
+    """(sample id, bag folder name) per --bag-runs sample and controller, checked before any run."""
+    if not args.bag_runs:
+        return []
+    from ftc_pin.sim.bag import require_bag_writer
+
+    outside = [i for i in args.bag_runs if i >= args.runs]
+    if outside:
+        raise UsageError(f"--bag-runs {outside[0]} is not a sample of --runs {args.runs} "
+                         f"(ids 0..{args.runs - 1}); choose ids below {args.runs}.")
+    require_bag_writer()
+    kinds = dict.fromkeys(n for names in args.controllers for n in names)
+    return [(i, sample_bag_name(i, kind)) for i in args.bag_runs for kind in kinds]
+
+
+def sample_bag_name(sample: int, controller: str) -> str:
+    """The bag folder of one campaign run: ``sample<ID>_<controller>_bag``."""
+    from ftc_pin.sim.bag import bag_name
+
+    return f"sample{sample}_{bag_name(controller)}"
+
+
+def write_sample_bags(campaign, bags, model, out) -> None:
+    """--bag-runs: the chosen samples simulated again, each controller's run a ROS 2 bag."""
+    from ftc_pin.provenance import write_provenance
+    from ftc_pin.sim.bag import write_bag
+
+    written, count = [], 0
+    for i in dict.fromkeys(i for i, _ in bags):
+        for kind, result in campaign.sample_results(i).items():
+            bag = write_bag(result, out / sample_bag_name(i, kind), model=model)
+            written += sorted(p for p in bag.rglob("*") if p.is_file())
+            count += 1
+    if written:
+        write_provenance(out, written, settings={
+            "bag_runs": sorted({i for i, _ in bags}), "campaign": campaign.describe(),
+            "fingerprint": campaign.fingerprint(),
+            "bag": "rosbag2 (MCAP, ROS 2 Humble types): docs/design.md §12"})
+        print(f"wrote {count} ROS 2 bags: {out}/sample<ID>_<controller>_bag/")
 
 
 def register(sub) -> None:
@@ -272,6 +334,10 @@ def register(sub) -> None:
     p.add_argument("--initial-error", type=nonnegative_float, metavar="RAD", default=None,
                    help="half-width of the initial-error perturbation (default 0.05 rad)")
     p.add_argument("--parquet", action="store_true", help="also write runs.parquet (pyarrow)")
+    p.add_argument("--bag-runs", type=sample_ids, default=None, metavar="IDS",
+                   help="also write these samples' runs (ids separated by commas, e.g. 0,7) as "
+                        "ROS 2 bags, sample<ID>_<controller>_bag/ (simulated again after the "
+                        "campaign; docs/design.md §12)")
     p.add_argument("--accommodate", action="store_true",
                    help="every controller acts on the fault diagnoser's findings (scaled "
                         "effectiveness, lost joints out of the model; docs/recovery.md §7); "
