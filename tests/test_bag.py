@@ -325,3 +325,14 @@ def test_campaign_bag_runs_writes_the_chosen_samples(tmp_path, capsys, monkeypat
     rc = main([*argv[:-1], "2"])
     err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
     assert rc == 2 and len(err) == 1 and "--bag-runs 2" in err[0]
+
+
+def test_import_ftc_pin_does_not_load_rosbags():
+    """rosbags is imported only when a bag is written (ftc_pin.sim.bag and the CLI import it lazily)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, ftc_pin, ftc_pin.sim.bag, ftc_pin.cli.simulate, ftc_pin.cli.campaign; "
+            "print(any(m.split('.')[0] in ('rosbags', 'mcap') for m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
