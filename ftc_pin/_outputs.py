@@ -135,6 +135,7 @@ def atomic_write_tree(path, writer: Callable[[Path], object]) -> Path:
         work = Path(tempfile.mkdtemp(dir=path.parent, prefix=_TMP_PREFIX, suffix="-" + path.name))
     except OSError as exc:
         raise WriteFailed(path, exc) from exc
+    old = work / (path.name + ".old")          # never the new folder's name
     try:
         new = work / path.name
         writer(new)
@@ -144,11 +145,15 @@ def atomic_write_tree(path, writer: Callable[[Path], object]) -> Path:
         for p in files:
             os.chmod(p, _FILE_MODE)
         if os.path.lexists(path):
-            os.replace(path, work / ".old")
+            os.replace(path, old)
         os.replace(new, path)
+    except WriteFailed:
+        raise
     except OSError as exc:
         raise WriteFailed(path, exc) from exc
     finally:
+        if not os.path.lexists(path) and os.path.lexists(old):
+            os.replace(old, path)                  # interrupted between the two renames
         shutil.rmtree(work, ignore_errors=True)
     if folder is not None:
         name = _where(path).relative_to(folder.resolved).as_posix()

@@ -234,9 +234,21 @@ def test_folder_rule_for_a_bag(plain_run, tmp_path):
             write_bag(plain_run, out / name)
     assert (out / "file_bag").read_text() == "mine" and not any((out / "empty_bag").iterdir())
     assert (out / "link_bag").is_symlink()
-    with OutputFolder(out, command="simulate", folders=("x_bag",), force=True):
-        with pytest.raises(ftc_pin.exceptions.WriteFailed):
+    (out / "a_bag" / "notes.txt").unlink()                 # a_bag is ftc_pin's again
+    with OutputFolder(out, command="simulate", folders=("x_bag", "a_bag"), force=True):
+        with pytest.raises(ftc_pin.exceptions.WriteFailed, match="nothing was written") as info:
             atomic_write_tree(out / "x_bag", lambda tmp: tmp.mkdir())      # no file: refused
+        assert str(info.value).count("cannot write") == 1
+
+        def full_disk(tmp):
+            tmp.mkdir()
+            (tmp / "half.mcap").write_bytes(b"x")
+            raise OSError(28, "No space left on device")
+
+        before = (out / "a_bag" / "a_bag.mcap").read_bytes()
+        with pytest.raises(ftc_pin.exceptions.WriteFailed, match="No space"):
+            atomic_write_tree(out / "a_bag", full_disk)               # the earlier bag stays
+        assert (out / "a_bag" / "a_bag.mcap").read_bytes() == before
     assert not (out / "x_bag").exists() and not [p for p in out.iterdir() if ".ftc_pin-tmp" in p.name]
 
 
