@@ -348,3 +348,38 @@ def test_import_ftc_pin_does_not_load_rosbags():
             "print(any(m.split('.')[0] in ('rosbags', 'mcap') for m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+@pytest.mark.parametrize("run", ["plain_run", "fault_run"])
+def test_batched_serialization_is_rosbags_own_for_every_message(run, request, monkeypatch):
+    """The messages serialized at once (a template, its floats and stamps replaced) are, byte for
+    byte, what rosbags' serializer gives for each message; a big-endian machine falls back to
+    rosbags message by message."""
+    import sys
+
+    from rosbags.typesys import Stores, get_typestore
+
+    from ftc_pin.sim.bag import _serialized_rows
+
+    result = request.getfixturevalue(run)
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    js_t = "sensor_msgs/msg/JointState"
+    js, header, time_ = (ts.types[k] for k in (js_t, "std_msgs/msg/Header",
+                                               "builtin_interfaces/msg/Time"))
+    names = list(result.joint_names)
+
+    def make(ns, rows):
+        return js(header=header(stamp=time_(sec=ns // 10**9, nanosec=ns % 10**9), frame_id=""),
+                  name=names, position=rows[0], velocity=rows[1], effort=rows[2])
+
+    def serialize(msg):
+        return ts.serialize_cdr(msg, js_t)
+
+    cols = [np.ascontiguousarray(result.arrays[k]) for k in ("position", "v", "tau")]
+    ns = stamps_ns(result.t)
+    fast = _serialized_rows(serialize, make, cols, ns, True)
+    assert [bytes(b) for b in fast] == [bytes(serialize(make(int(ns[k]), [c[k] for c in cols])))
+                                        for k in range(len(ns))]
+    monkeypatch.setattr(sys, "byteorder", "big")             # the fallback: one by one
+    assert [bytes(b) for b in _serialized_rows(serialize, make, cols, ns, True)] == \
+        [bytes(b) for b in fast]

@@ -222,6 +222,55 @@ def _custom_data(result, model) -> dict[str, str]:
     return data
 
 
+#: The sentinel stamp of a template message (sec, nanosec): found once in its bytes.
+_PROBE_SEC, _PROBE_NSEC = 0x12345678, 0x0ABCDEF0
+
+
+def _serialized_rows(serialize, make, columns: list, ns: np.ndarray, stamped: bool) -> list:
+    """The CDR bytes of one topic's n messages, the same as ``serialize(make(ns_k, rows_k))`` each.
+
+    A topic's messages differ only in their stamp and their float64 arrays (same lengths, same
+    names), so one template message with sentinel values is serialized by rosbags and the varying
+    bytes are written into n copies of it at once (a 30 s run: 30 001 messages). The rows at the
+    start, middle and end are checked against rosbags' own serializer, and every message is
+    serialized one by one when they differ (another byte order, a layout the sentinels do not
+    locate).
+
+    Args:
+        serialize: ``make``'s message → bytes (rosbags' CDR serializer for the type).
+        make: (stamp [ns], one row per column) → message.
+        columns: float64 arrays (n, m_i), in the message's field order; m_i may be 0.
+        ns: the stamps, (n,) int64 [ns].
+        stamped: the message has a ``header.stamp``.
+    """
+    import sys
+
+    n = len(ns)
+    probe = [np.arange(c.shape[1], dtype=np.float64) + 1000.0 * (i + 1) + 0.25
+             for i, c in enumerate(columns)]
+    raw = bytes(serialize(make(_PROBE_SEC * 1_000_000_000 + _PROBE_NSEC, probe)))
+    slots = []
+    for p, c in zip(probe, columns):
+        if c.shape[1]:
+            slots.append((raw.find(p.tobytes()), c, raw.count(p.tobytes())))
+    stamp_bytes = np.array([_PROBE_SEC, _PROBE_NSEC], dtype="<u4").tobytes()
+    at = raw.find(stamp_bytes) if stamped else 0
+    if sys.byteorder != "little" or raw[1:2] != b"\x01" or any(k != 1 for *_, k in slots) \
+            or (stamped and raw.count(stamp_bytes) != 1):
+        return [serialize(make(int(ns[k]), [c[k] for c in columns])) for k in range(n)]
+    rows = np.tile(np.frombuffer(raw, dtype=np.uint8), (n, 1))
+    for off, c, _ in slots:
+        rows[:, off:off + 8 * c.shape[1]] = np.ascontiguousarray(c, dtype="<f8").view(np.uint8)
+    if stamped:
+        pair = np.stack([ns // 1_000_000_000, ns % 1_000_000_000], axis=1).astype("<u4")
+        rows[:, at:at + 8] = pair.view(np.uint8)
+    out = [r.tobytes() for r in rows]
+    for k in {0, n // 2, n - 1} if n else ():
+        if out[k] != bytes(serialize(make(int(ns[k]), [c[k] for c in columns]))):
+            return [serialize(make(int(ns[j]), [c[j] for c in columns])) for j in range(n)]
+    return out
+
+
 def _write_messages(writer, ts, result) -> None:
     """Every sample's three messages, then the events' DiagnosticArrays."""
     ty = ts.types
@@ -232,25 +281,36 @@ def _write_messages(writer, ts, result) -> None:
     layout = ty["std_msgs/msg/MultiArrayLayout"](
         dim=[ty["std_msgs/msg/MultiArrayDimension"](label="joints", size=result.nv,
                                                     stride=result.nv)], data_offset=0)
-    c_js = writer.add_connection(JOINT_STATES, js_t, typestore=ts)
-    c_ref = writer.add_connection(DESIRED_JOINT_STATES, js_t, typestore=ts)
-    c_u = writer.add_connection(EFFORT_COMMANDS, fa_t, typestore=ts)
     names = [str(n) for n in result.joint_names]
     a = {k: np.ascontiguousarray(result.arrays[k], dtype=np.float64)
          for k in ("position", "v", "tau", "position_ref", "v_ref", "u")}
-    empty = np.empty(0, dtype=np.float64)
-    serialize = ts.serialize_cdr
+    ns = stamps_ns(result.t)
 
-    def stamp(ns: int):
-        return header(stamp=time_(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000), frame_id="")
+    def stamp(t_ns: int):
+        return header(stamp=time_(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000),
+                      frame_id="")
 
-    for k, ns in enumerate(stamps_ns(result.t).tolist()):
-        h = stamp(ns)
-        writer.write(c_js, ns, serialize(js(header=h, name=names, position=a["position"][k],
-                                             velocity=a["v"][k], effort=a["tau"][k]), js_t))
-        writer.write(c_ref, ns, serialize(js(header=h, name=names, position=a["position_ref"][k],
-                                              velocity=a["v_ref"][k], effort=empty), js_t))
-        writer.write(c_u, ns, serialize(fa(layout=layout, data=a["u"][k]), fa_t))
+    def joint_state(t_ns, rows):
+        return js(header=stamp(t_ns), name=names, position=rows[0], velocity=rows[1],
+                  effort=rows[2])
+
+    def js_bytes(msg):
+        return ts.serialize_cdr(msg, js_t)
+
+    topics = [
+        (JOINT_STATES, js_t, _serialized_rows(js_bytes, joint_state,
+                                              [a["position"], a["v"], a["tau"]], ns, True)),
+        (DESIRED_JOINT_STATES, js_t, _serialized_rows(
+            js_bytes, joint_state, [a["position_ref"], a["v_ref"], np.empty((len(ns), 0))], ns,
+            True)),
+        (EFFORT_COMMANDS, fa_t, _serialized_rows(
+            lambda msg: ts.serialize_cdr(msg, fa_t),
+            lambda t_ns, rows: fa(layout=layout, data=rows[0]), [a["u"]], ns, False)),
+    ]
+    connections = [writer.add_connection(topic, kind, typestore=ts) for topic, kind, _ in topics]
+    for k, t_ns in enumerate(ns.tolist()):
+        for c, (_, _, data) in zip(connections, topics):
+            writer.write(c, t_ns, data[k])
     events = run_events(result)
     if not events:
         return
@@ -259,11 +319,11 @@ def _write_messages(writer, ts, result) -> None:
     by_stamp: dict[int, list[BagEvent]] = {}
     for e in events:
         by_stamp.setdefault(int(stamps_ns(e.t)), []).append(e)
-    for ns, group in sorted(by_stamp.items()):
-        msg = ty[da_t](header=stamp(ns), status=[
+    for t_ns, group in sorted(by_stamp.items()):
+        msg = ty[da_t](header=stamp(t_ns), status=[
             status(level=e.level, name=e.name, message=e.message, hardware_id=e.source,
                    values=[key_value(key=k, value=v) for k, v in e.values]) for e in group])
-        writer.write(c_diag, ns, serialize(msg, da_t))
+        writer.write(c_diag, t_ns, ts.serialize_cdr(msg, da_t))
 
 
 def write_bag(result, path, *, model=None) -> Path:
