@@ -6,32 +6,28 @@ MCAP reader open without ftc_pin. The types are ROS 2 Humble's (``rosbags``' typ
 every stamp (message log time and ``header.stamp``) is the simulated time from 0,
 ``round(t·1e9)`` ns. Topics (docs/design.md §12):
 
-==========================  =====================================  ==============================
-topic                       type                                   content, per sample t_k
-==========================  =====================================  ==============================
-``/joint_states``           ``sensor_msgs/msg/JointState``         ``name``: the joint names (nv);
-                                                                   ``position``: the result's
-                                                                   ``position`` (q ⊖ neutral);
-                                                                   ``velocity``: ``v``;
-                                                                   ``effort``: ``tau``, the torque
-                                                                   the actuators apply (after
-                                                                   saturation and the actuator
-                                                                   fault, before friction and the
-                                                                   external force)
-``/joint_states_desired``   ``sensor_msgs/msg/JointState``         ``position``: ``position_ref``
-                                                                   (q_d ⊖ neutral); ``velocity``:
-                                                                   ``v_ref`` (ẋd); ``effort``
-                                                                   empty
-``/effort_commands``        ``std_msgs/msg/Float64MultiArray``     ``data``: ``u``, the
-                                                                   controller's command held over
-                                                                   [t_k, t_k+1) (sat(u_law) with
-                                                                   the known limits; u_law in
-                                                                   strict mode), one dimension
-                                                                   labelled "joints"
-``/diagnostics``            ``diagnostic_msgs/msg/DiagnosticArray``  at each event time only: one
-                                                                   ``DiagnosticStatus`` per event
-                                                                   (:func:`run_events`)
-==========================  =====================================  ==============================
+==========================  =========================================  =======================================
+topic                       type                                       content, per sample t_k
+==========================  =========================================  =======================================
+``/joint_states``           ``sensor_msgs/msg/JointState``             ``name``: the joint names (nv);
+                                                                       ``position``: the result's ``position``
+                                                                       (q ⊖ neutral); ``velocity``: ``v``;
+                                                                       ``effort``: ``tau``, the torque the
+                                                                       actuators apply (after saturation and
+                                                                       the actuator fault, before friction and
+                                                                       the external force)
+``/joint_states_desired``   ``sensor_msgs/msg/JointState``             ``position``: ``position_ref`` (q_d ⊖
+                                                                       neutral); ``velocity``: ``v_ref`` (ẋd);
+                                                                       ``effort`` empty
+``/effort_commands``        ``std_msgs/msg/Float64MultiArray``         ``data``: ``u``, the controller's
+                                                                       command held over [t_k, t_k+1)
+                                                                       (sat(u_law) with the known limits;
+                                                                       u_law in strict mode), one dimension
+                                                                       "joints"
+``/diagnostics``            ``diagnostic_msgs/msg/DiagnosticArray``    only at event times: one
+                                                                       ``DiagnosticStatus`` per event
+                                                                       (:func:`run_events`)
+==========================  =========================================  =======================================
 
 Positions are angles: a continuous joint (two entries (cos θ, sin θ) of q, nq ≠ nv) is written
 as θ = atan2(sin θ, cos θ) ∈ (−π, π], which is what the result's ``position`` holds (q ⊖ neutral,
