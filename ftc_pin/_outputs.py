@@ -53,6 +53,11 @@ logger = logging.getLogger(__name__)
 MANIFEST = ".ftc_pin_manifest.json"
 #: Files every ftc_pin command may update in a folder it writes into (records they append to).
 SHARED = ("provenance.json",)
+#: Files that several commands write anew from the folder's other files, so each of them may
+#: replace the others' (on the usual terms: unchanged since written, and --force where the
+#: command asks for it): the folder's report page, written by campaign and simulate at their
+#: end and by ``ftc-pin report`` on demand.
+REGENERATED = {"report.html": ("campaign", "simulate", "report")}
 _TMP_PREFIX = ".ftc_pin-tmp-"
 
 
@@ -388,9 +393,14 @@ class OutputFolder:
             return False
         if name in SHARED and (entry or _is_shared_record(self.path / name)):
             return True      # ftc_pin's shared record: any command adds to it, none replaces it
-        if not isinstance(entry, dict) or entry.get("command") != self.command:
+        if not isinstance(entry, dict) or not self._writer_of(name, entry.get("command")):
             return False
         return _matches(self.path / name, entry)
+
+    def _writer_of(self, name: str, command) -> bool:
+        """True when ``command``'s file ``name`` is one this command may replace."""
+        return command == self.command or (
+            self.command in REGENERATED.get(name, ()) and command in REGENERATED[name])
 
     def _existing(self) -> list[str]:
         """Declared paths that exist now (pattern matches included), "/"-separated, sorted."""
@@ -422,8 +432,9 @@ class OutputFolder:
                                              f"or choose a new {self.option} folder.")
         replaced = [n for n in existing if n not in SHARED]    # a shared record is added to
         if replaced and not require_empty:
+            by = self.manifest.get(replaced[0], {}).get("command") or self.command
             raise OutputPathError(self.path / replaced[0],
-                                  f"ftc-pin {self.command} wrote {', '.join(replaced[:4])} here "
+                                  f"ftc-pin {by} wrote {', '.join(replaced[:4])} here "
                                   "before; pass --force to replace them, or choose another "
                                   f"{self.option}.")
 

@@ -31,7 +31,7 @@ def campaign_dir(tmp_path_factory):
     """A small campaign's folder, as ``ftc-pin campaign`` writes it."""
     out = tmp_path_factory.mktemp("report") / "camp"
     argv = ["campaign", "--paper", "--runs", str(RUNS), "--duration", "1.5",
-            "--controllers", ",".join(CONTROLLERS), "--out", str(out), "-q"]
+            "--controllers", ",".join(CONTROLLERS), "--out", str(out), "-q", "--no-report"]
     saved, sys.argv = sys.argv, ["ftc-pin", *argv]     # the command recorded, as a user types it
     try:
         assert main(argv) == 0
@@ -175,7 +175,7 @@ def test_not_a_result_folder_is_one_line(tmp_path, capsys):
 def test_the_report_of_a_simulate_run(tmp_path, capsys):
     out = tmp_path / "sim"
     assert main(["simulate", "--paper", "--duration", "1", "--controller", "bc,ftbceso",
-                 "--out", str(out), "-q"]) == 0
+                 "--out", str(out), "-q", "--no-report"]) == 0
     capsys.readouterr()
     rc, _, err = _cli(["report", out], capsys)
     assert rc == 0 and err == []
@@ -184,6 +184,43 @@ def test_the_report_of_a_simulate_run(tmp_path, capsys):
     for c in ("bc", "ftbceso"):
         assert f"{metrics['controllers'][c]['ise']:.4g}" in html
     assert html.count("data:image/png;base64,") == len(list(out.glob("*.png")))
+
+
+def test_campaign_and_simulate_write_their_page_unless_told_not_to(tmp_path, capsys):
+    """The page is written at the end of both commands (declared before any work, named in the
+    provenance record), not with --no-report; ``ftc-pin report --force`` replaces a command's page
+    and the command, resumed, replaces the report's in turn."""
+    from ftc_pin.provenance import record_for
+
+    sim = tmp_path / "sim"
+    rc, out, _ = _cli(["simulate", "--paper", "--duration", "0.5", "--controller", "bc",
+                       "--out", sim, "-q"], capsys)
+    assert rc == 0 and f"report: {sim / 'report.html'}" in out
+    assert record_for(sim / "report.html") is not None and record_for(sim / "metrics.json")
+    camp = tmp_path / "camp"
+    base = ["campaign", "--paper", "--duration", "0.5", "--controllers", "bc", "--out", camp, "-q"]
+    rc, out, _ = _cli([*base, "--runs", "2"], capsys)
+    assert rc == 0 and f"report: {camp / 'report.html'}" in out
+    assert _cli(["report", "--force", camp], capsys)[0] == 0
+    rc, out, _ = _cli([*base, "--runs", "3"], capsys)                 # resumed: one more sample
+    assert rc == 0 and "report:" in out
+    html = (camp / "report.html").read_text()
+    assert html.count('<tr class="') == 3
+    none = tmp_path / "none"
+    rc, out, _ = _cli([*base[:-3], "--out", none, "-q", "--runs", "1", "--no-report"], capsys)
+    assert rc == 0 and "report:" not in out and not (none / "report.html").exists()
+
+
+def test_a_users_report_html_is_refused_before_any_run(tmp_path, capsys):
+    """A report.html of the user's in the folder: refused (exit 2, one line) before anything runs."""
+    out = tmp_path / "camp"
+    out.mkdir()
+    (out / "report.html").write_text("mine\n")
+    rc, _, err = _cli(["campaign", "--paper", "--runs", "1", "--duration", "0.5", "--out", out,
+                       "-q"], capsys)
+    assert rc == 2 and len(err) == 1 and "report.html" in err[0] and "not written by" in err[0]
+    assert sorted(p.name for p in out.iterdir()) == ["report.html"]
+    assert (out / "report.html").read_text() == "mine\n"
 
 
 @pytest.mark.render

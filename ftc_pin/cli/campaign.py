@@ -35,6 +35,7 @@ from ftc_pin.cli.args import (
     with_reference,
     workers_int,
 )
+from ftc_pin.cli.report import NO_REPORT_HELP
 from ftc_pin.control.backstepping import PAPER_CONTROLLERS
 from ftc_pin.control.registry import controller_names
 from ftc_pin.exceptions import RunFailed, UsageError
@@ -164,7 +165,10 @@ def cmd_campaign(args) -> int:
     check_plant_arguments(args)
     bags = bag_runs(args)
     # a campaign resumes in its own folder; a file there it did not write is refused
-    folder = OutputFolder(args.out, command="campaign", names=CAMPAIGN_FILES, resume=True,
+    from ftc_pin.report.folder import REPORT_FILE
+
+    files = CAMPAIGN_FILES + (() if args.no_report else (REPORT_FILE,))
+    folder = OutputFolder(args.out, command="campaign", names=files, resume=True,
                           folders=[name for _, name in bags])
     if args.parquet:
         require_module("pyarrow", "--parquet", "parquet")
@@ -215,6 +219,7 @@ def cmd_campaign(args) -> int:
                               league_command="ftc-pin " + " ".join(sys.argv[1:]))
         if bags:
             write_sample_bags(campaign, bags, model, folder.path)
+        page = campaign_page(result, folder.path, campaign) if not args.no_report else None
     print(summary_text(result.rows, campaign.controllers))
     print(fault_summary_text(result.rows, campaign.controllers))
     failed = [r for r in result.rows if r["status"] == "error"]
@@ -224,6 +229,8 @@ def cmd_campaign(args) -> int:
                         f"'error' column of {result.table}, fix the cause and run again.")
     print(f"{result.new_runs} runs in {result.wall_time:.2f} s "
           f"({result.runs_per_second():.2f} runs/s); table: {result.table}")
+    if page is not None:
+        print(f"report: {page}")
     if failed:
         logger.warning("%d of %d runs failed before simulating (status error; the first: %s); "
                        "see the 'error' column of %s", len(failed), len(result.rows),
@@ -242,6 +249,16 @@ def cmd_campaign(args) -> int:
         raise RunFailed(f"campaign incomplete: unfinished samples {result.unfinished}; run the "
                         "same command again to resume.")
     return 0
+
+
+def campaign_page(result, out, campaign):
+    """The folder's report page, once the campaign is complete (None before: nothing to show)."""
+    from ftc_pin.cli.report import write_page
+
+    if not result.complete or not result.rows:
+        return None
+    return write_page(out, {"campaign": campaign.describe(),
+                            "fingerprint": campaign.fingerprint()})
 
 
 def sample_ids(text: str) -> tuple[int, ...]:
@@ -339,6 +356,7 @@ def register(sub) -> None:
                    help="payload masses to choose from (default 0, ½, 1 × rated)")
     p.add_argument("--initial-error", type=nonnegative_float, metavar="RAD", default=None,
                    help="half-width of the initial-error perturbation (default 0.05 rad)")
+    p.add_argument("--no-report", action="store_true", help=NO_REPORT_HELP)
     p.add_argument("--parquet", action="store_true", help="also write runs.parquet (pyarrow)")
     p.add_argument("--bag-runs", type=sample_ids, default=None, metavar="IDS",
                    help="also write these samples' runs (ids separated by commas, e.g. 0,7) as "

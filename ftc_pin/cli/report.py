@@ -4,6 +4,33 @@ from __future__ import annotations
 
 from pathlib import Path
 
+#: the option that turns the page off, on the commands that write one at their end
+NO_REPORT_HELP = ("do not write DIR/report.html (the page of this folder: ftc-pin report DIR "
+                  "writes it later)")
+
+
+def write_page(out: Path, settings: dict) -> Path | None:
+    """The page of the folder ``out`` a command just wrote, with its provenance record.
+
+    Called inside the command's :class:`~ftc_pin._outputs.OutputFolder`, which declared
+    ``report.html`` before any work. A page that cannot be made (a file of the folder edited
+    meanwhile) is one warning line and None: the command's results and exit code stand.
+    """
+    import logging
+
+    from ftc_pin.exceptions import FtcPinError
+    from ftc_pin.provenance import write_provenance
+    from ftc_pin.report import write_report
+
+    try:
+        page = write_report(out)
+    except FtcPinError as exc:     # the results stand: the page is said missing, in one line
+        logging.getLogger("ftc_pin").warning("no report page: %s (the results are written; "
+                                             "ftc-pin report %s tries again)", exc, out)
+        return None
+    write_provenance(out, [page], settings={**settings, "page": "ftc-pin report (design.md §12)"})
+    return page
+
 
 def cmd_report(args) -> int:
     """Write DIR/report.html (or --out FILE); a page this command wrote is replaced with --force."""

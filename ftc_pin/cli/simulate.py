@@ -25,6 +25,7 @@ from ftc_pin.cli.args import (
     robot_from_args,
     with_reference,
 )
+from ftc_pin.cli.report import NO_REPORT_HELP, write_page
 from ftc_pin.control.backstepping import PAPER_CONTROLLERS
 from ftc_pin.control.recovery import Recovery
 from ftc_pin.control.registry import controller_names
@@ -40,6 +41,8 @@ from ftc_pin.experiments.arm_runs import (
 from ftc_pin.model.loading import load_robot
 from ftc_pin.model.payload import with_payload
 from ftc_pin.presets.arms import default_gains, default_scenario
+from ftc_pin.provenance import PROVENANCE_FILE, write_provenance
+from ftc_pin.report.folder import REPORT_FILE
 from ftc_pin.sim.bag import bag_name, require_bag_writer
 
 
@@ -89,6 +92,7 @@ def cmd_simulate(args) -> int:
     kinds = PAPER_CONTROLLERS if args.controller is None else args.controller
     names, patterns = run_files(kinds, snapshots=args.snapshots)
     bags = tuple(bag_name(k) for k in kinds) if args.bag else ()
+    names = names + (() if args.no_report else (REPORT_FILE,))
     folder = OutputFolder(args.out, command="simulate", names=names, patterns=patterns,
                           folders=bags, force=args.force, require_empty=True)
     if args.snapshots:
@@ -146,8 +150,13 @@ def cmd_simulate(args) -> int:
 
             visual = robot if args.paper else robot_from_args(args, load_visuals=True)[0]
             snap.write_run_snapshots(visual, run["results"][kinds[-1]], scenario.stages, out)
-        if args.bag:
-            bag_seconds = write_bags(run["results"], robot, out, scenario)
+        settings = {"robot": robot.name, "controllers": list(kinds),
+                    "duration": scenario.duration, "dt": scenario.dt,
+                    "integrator": scenario.integrator}
+        bag_seconds = write_bags(run["results"], robot, out) if args.bag else 0.0
+        write_provenance(out, [out / n for n in folder.written if n != PROVENANCE_FILE],
+                         settings=settings)
+        page = None if args.no_report else write_page(out, settings)
     print(summary_table(summary))
     print(f"wrote {out}/metrics.json, npz and fig4-8.png ({summary['wall_time_s']:.1f} s)")
     if args.snapshots:
@@ -156,29 +165,24 @@ def cmd_simulate(args) -> int:
     if args.bag:
         print(f"wrote {', '.join(f'{out}/{bag_name(k)}/' for k in kinds)} (ROS 2 bags, MCAP; "
               f"{bag_seconds:.1f} s)")
+    if page is not None:
+        print(f"report: {page}")
     if diverged(summary):      # stopped or degenerate: one line naming each and why
         print(failure_line(summary), file=sys.stderr)
         return EXIT_RUN_FAILED
     return 0
 
 
-def write_bags(results: dict, robot, out, scenario) -> float:
-    """``--bag``: one rosbag2 bag per controller (``<controller>_bag/``) and their provenance.
+def write_bags(results: dict, robot, out) -> float:
+    """``--bag``: one rosbag2 bag per controller (``<controller>_bag/``, docs/design.md §13).
 
     Returns the wall time the bags took [s].
     """
-    from ftc_pin.provenance import write_provenance
     from ftc_pin.sim.bag import write_bag
 
     start = time.perf_counter()
-    written = []
     for kind, result in results.items():
-        bag = write_bag(result, out / bag_name(kind), model=robot)
-        written += sorted(p for p in bag.rglob("*") if p.is_file())
-    write_provenance(out, written, settings={
-        "robot": robot.name, "controllers": list(results), "duration": scenario.duration,
-        "dt": scenario.dt, "integrator": scenario.integrator,
-        "bag": "rosbag2 (MCAP, ROS 2 Humble types): docs/design.md §13"})
+        write_bag(result, out / bag_name(kind), model=robot)
     return time.perf_counter() - start
 
 
@@ -240,6 +244,7 @@ def register(sub) -> None:
     add_force(p)
     p.add_argument("--snapshots", action="store_true",
                    help="also render key-moment PNGs and replay.html (needs Chromium)")
+    p.add_argument("--no-report", action="store_true", help=NO_REPORT_HELP)
     p.add_argument("--bag", action="store_true",
                    help="also write each controller's run as a ROS 2 bag, <controller>_bag/ "
                         "(rosbag2, MCAP: /joint_states, /joint_states_desired, /effort_commands, "

@@ -26,10 +26,15 @@ CAMPAIGN, SIMULATE = "campaign", "simulate"
 
 @dataclass(frozen=True)
 class Figure:
-    """A PNG of the folder, inlined: its file name and its ``data:`` URI."""
+    """A PNG of the folder, inlined: its file name, ``data:`` URI and the command that made it.
+
+    The command is the newest provenance record's naming the file, so a figure an earlier run
+    left in the folder is shown as such.
+    """
 
     name: str
     data_uri: str
+    command: str
 
 
 @dataclass(frozen=True)
@@ -43,7 +48,8 @@ class ResultFolder:
         command: the command that wrote the folder, as typed (from its provenance record).
         records: the folder's provenance records (``provenance.json``).
         figures: its PNGs, in name order.
-        league: a campaign's ``league.json`` (``{"league": {...}, "command", "title"}``), or {}.
+        league: a campaign's ``league.json`` (``{"league": {...}, "command", "title"}``), or {}
+            (a campaign of one controller, or without FTBCESO, has none).
         rows: a campaign's runs (``read_table``), or ().
         campaign: a campaign's ``campaign.json`` ``campaign`` table, or {}.
         metrics: a simulate run's ``metrics.json``, or {}.
@@ -71,8 +77,9 @@ def verified(path: Path) -> Path:
 
 
 def _json(path: Path) -> dict:
+    verified(path)
     try:
-        data = json.loads(verified(path).read_text(encoding="utf-8"))
+        data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
         raise ResultFileError(f"{path} is not JSON ftc_pin can read ({exc}); regenerate the "
                               "folder.") from exc
@@ -81,16 +88,18 @@ def _json(path: Path) -> dict:
     return data
 
 
-def _figures(folder: Path) -> tuple[Figure, ...]:
+def _figures(folder: Path, records: list[dict]) -> tuple[Figure, ...]:
     out = []
     for png in sorted(folder.glob("*.png")):
         data = verified(png).read_bytes()
-        out.append(Figure(png.name, "data:image/png;base64," + base64.b64encode(data).decode()))
+        out.append(Figure(png.name, "data:image/png;base64," + base64.b64encode(data).decode(),
+                          _command(records, (png.name,))))
     return tuple(out)
 
 
 def _command(records: list[dict], files: tuple[str, ...]) -> str:
-    for rec in records:
+    """The command of the newest record naming one of ``files`` ("" without one)."""
+    for rec in reversed(records):
         if any(f in rec.get("files", ()) for f in files):
             return str(rec.get("command", ""))
     return ""
@@ -108,19 +117,22 @@ def read_folder(path) -> ResultFolder:
                               "ftc-pin campaign or simulate.")
     records = read_provenance(folder)
     if (folder / "runs.csv").is_file():
-        league = _json(folder / "league.json")
+        # no league.json: the campaign ran one controller, or not FTBCESO (campaign/run.py)
+        league = _json(folder / "league.json") if (folder / "league.json").exists() else {}
         campaign = _json(folder / "campaign.json").get("campaign", {})
         rows = tuple(read_table(verified(folder / "runs.csv")))
         command = str(league.get("command") or _command(records, ("runs.csv",)))
-        return ResultFolder(folder, CAMPAIGN, str(league.get("title", folder.name)), command,
-                            tuple(records), _figures(folder), league, rows,
+        title = str(league.get("title") or f"campaign: {len({r['sample'] for r in rows})} "
+                                           f"samples × {', '.join(campaign.get('controllers', []))}")
+        return ResultFolder(folder, CAMPAIGN, title, command,
+                            tuple(records), _figures(folder, records), league, rows,
                             campaign if isinstance(campaign, dict) else {}, {})
     if (folder / "metrics.json").is_file():
         metrics = _json(folder / "metrics.json")
         names = ", ".join(metrics.get("controllers", {}))
         title = f"{metrics.get('robot', folder.name)}: {names} for {metrics.get('duration')} s"
         return ResultFolder(folder, SIMULATE, title, _command(records, ("metrics.json",)),
-                            tuple(records), _figures(folder), {}, (), {}, metrics)
+                            tuple(records), _figures(folder, records), {}, (), {}, metrics)
     raise ResultFileError(f"{folder} holds neither runs.csv (a campaign) nor metrics.json (a "
                           f"simulate run); give the --out folder of one of those commands "
                           f"(its {PROVENANCE_FILE} names what wrote it).")

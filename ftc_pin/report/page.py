@@ -18,8 +18,10 @@ import shlex
 from importlib import resources
 from pathlib import Path
 
+import numpy as np
+
 from ftc_pin._outputs import write_text, writing_into
-from ftc_pin.campaign.intervals import LEVEL, league_uncertainty
+from ftc_pin.campaign.intervals import LEVEL, league_uncertainty, quantile_with_losses, run_score
 from ftc_pin.report.folder import CAMPAIGN, REPORT_FILE, ResultFolder, read_folder
 
 #: the runs table's columns: (row key, header, unit)
@@ -83,17 +85,26 @@ def rerun_command(command: str, sample: int) -> str:
 
 
 def _league(folder: ResultFolder) -> tuple[list[dict], str]:
+    """The league's rows, and its reference ("" for a campaign without a league).
+
+    Without ``league.json`` (one controller, or no FTBCESO) each controller's counts, median
+    and interval come from its rows alone, with no paired column.
+    """
     table = folder.league.get("league", {})
-    reference = str(table.get("_reference", "ftbceso"))
-    controllers = [c for c in table if not c.startswith("_")]
+    reference = str(table.get("_reference", ""))
+    controllers = ([c for c in table if not c.startswith("_")] if table
+                   else list(dict.fromkeys(r["controller"] for r in folder.rows)))
     stats = league_uncertainty(folder.rows, controllers, reference, level=LEVEL)
     out = []
     for c in controllers:
-        entry, (interval, test) = table[c], stats[c]
+        interval, test = stats[c]
+        scores = np.array([run_score(r, "ise") for r in folder.rows if r["controller"] == c])
+        status = [r["status"] for r in folder.rows if r["controller"] == c]
         out.append({"controller": c, "cells": [
-            cell(c), cell(f"{entry.get('ok')} / {entry.get('runs')}"), cell(entry.get("diverged")),
+            cell(c), cell(f"{status.count('ok')} / {len(status)}"), cell(status.count("diverged")),
             cell(interval.median), cell(interval.low), cell(interval.high),
-            cell(entry.get("ISE p90")), cell(entry.get("win_rate_vs_ref")),
+            cell(quantile_with_losses(scores, 0.9)),
+            cell(table.get(c, {}).get("win_rate_vs_ref")),
             cell(None if test is None else test.sign_p),
             cell(None if test is None else test.wilcoxon_p),
             cell(None if test is None else test.median_ratio)]})
