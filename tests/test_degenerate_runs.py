@@ -191,20 +191,42 @@ def test_a_saturated_run_without_faults_is_degenerate_not_ok():
 
 
 def test_simulate_says_degenerate_in_metrics_table_and_exits_1_with_one_line(forearm, tmp_path):
+    """The issue's 7 N·m, kept by --effort-limit: the forearm cannot hold itself (29 N·m of gravity).
+
+    Without it the intake replaces the 7 N·m (below 1.5 × the gravity load) by its estimate,
+    6900 N·m, and the default gains track: the saturation this test once saw there was the
+    e2 loop beyond the control period (rate·dt = 3.6; issue 37, item 9), no longer the rule.
+    """
     out = tmp_path / "run"
     proc = subprocess.run([sys.executable, "-m", "ftc_pin", "simulate", "--urdf", str(forearm),
-                           "--controller", "bc", "--duration", "2", "--out", str(out)],
-                          capture_output=True, text=True)
+                           "--controller", "bc", "--duration", "2", "--effort-limit", "7",
+                           "--out", str(out)], capture_output=True, text=True)
     assert proc.returncode == 1, proc.stderr
     assert "Traceback" not in proc.stderr
     assert "implausible inertia" in proc.stderr                       # (a), said at intake
     last = proc.stderr.strip().splitlines()[-1]
-    assert last.startswith("ftc-pin: bc (degenerate: joint2 saturated"), last
+    assert last.startswith("ftc-pin: bc (degenerate: joint1 saturated"), last
     assert last.endswith("the results are written, marked so in metrics.json"), last
     entry = json.loads((out / "metrics.json").read_text())["controllers"]["bc"]
     assert entry["status"] == "degenerate"
     assert "saturated" in entry["cause"] and entry["stopped_by"] is None
-    assert "degenerate: joint2 saturated" in proc.stdout
+    assert "degenerate: joint1 saturated" in proc.stdout
+
+
+def test_the_forearm_with_estimated_limits_is_no_longer_degenerate(forearm):
+    """With the intake's 6900/6600 N·m the default gains once put the e2 loop at rate·dt = 3.6
+    and saturated it 62-87 % of the fault-free run; capped at 1.2 it tracks (issue 37, item 9)."""
+    from ftc_pin.control.gains import GainSet
+    from ftc_pin.model.intake import load_arm
+    from ftc_pin.presets.arms import default_gains, default_scenario
+    from ftc_pin.sim.simulator import simulate
+
+    robot = load_arm(urdf=forearm)
+    scenario = default_scenario(robot, duration=3.0)
+    gains: GainSet = default_gains(robot, scenario)
+    result = simulate(gains.controller("bc", robot), scenario)
+    assert result.degenerate == ""
+    assert result.arrays["saturated"][result.arrays["t"] >= 0.5].mean() < 0.01
 
 
 def test_the_paper_runs_with_their_injected_faults_stay_ok(tmp_path):

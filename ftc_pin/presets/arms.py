@@ -46,6 +46,28 @@ onset (20 s). A higher ESO bandwidth (ω = 40) also removed those exits but
 made Kinova's lock-in-place run diverge (the ESO winds up on the locked
 actuator), so ω stays 20. The survey (``ftc-pin survey``,
 :mod:`ftc_pin.experiments.survey`) is the evidence on real arms.
+
+**The control period caps the e2 loop** (:func:`sampled_inertia`). The law is evaluated once
+per dt and held, so the e2 loop's fastest mode, rate = κ20 · λ_max(D^½ M⁻¹ D^½) + λd
+(:func:`e2_fastest_factor`; λd = 10/s the damping injection), is a discrete pole 1 − rate·dt:
+unstable beyond 2, alternating in sign beyond 1. With D = diag(M) the rate is 0.04–1.04/dt on
+every arm of the survey (xArm7 1.04, its coaxial joints 1 and 3; the next 0.42), but
+telescoping prismatic stages in series along one axis break it: M_ij is the mass beyond the
+farther stage, so M_ii is nearly the whole tip's mass while a light stage slides against its
+neighbours with its own (``tests/fixtures/urdf/telescope_stages.urdf``: 0.08 kg stages
+carrying a 1.5 kg wrist, M_ii ≈ 1.6 kg, rate·dt = 2.76). Its K20 then chattered the stages
+between their effort limits: BC and BCESO saturated 50 % of the run, FTBCESO 99.7 % (its
+e2^β term's unbounded local gain adds to the linear one: with 0.15 kg stages, at
+rate·dt = 1.58, BC was fine and FTBCESO saturated 48 %; on the fixture with the implicit
+fractional term, 63 %), and the same gains at dt = 0.1 ms did not saturate. The rule
+therefore keeps rate·dt ≤ 1.2 (:attr:`ArmRates.sampling`: above the xArm7's 1.04, which
+runs well, and below the 1.58 where FTBCESO failed) by
+lowering D_i on the joints that make the mode fast, D_i = min(M_ii, θ / (M⁻¹)_ii) with
+1/(M⁻¹)_ii the inertia joint i moves with the others free; K20, K21 and Λ use that D. No
+arm of the survey is changed (every one meets the bound with D = diag(M)); on the fixture
+the stages' K20 fall from 77, 73, 70 to 48, 24, 46 N·s/m and nothing saturates after the
+start. The slowest e2 mode is then below 3 · K10 on such an arm (the separation yields to the
+period).
 """
 
 from __future__ import annotations
@@ -57,6 +79,7 @@ import numpy as np
 
 from ftc_pin.control.funnel import Funnel
 from ftc_pin.control.gains import GainSet
+from ftc_pin.control.recovery import DEFAULT_RECOVERY
 from ftc_pin.control.reference import SinusoidReference
 from ftc_pin.plant.actuators import BiasFault, LossOfEffectiveness, Saturation
 from ftc_pin.plant.disturbances import ExternalForce, Friction
@@ -73,7 +96,8 @@ class ArmRates:
         k10: K10 [1/s]; kappa20: the floor of K20 / M_ii [1/s]; k11: K11; kappa21: K21 / M_ii
         at the floor (scaled with κ20); beta: β; eso_bandwidth: ω [rad/s]; mu_inf: μ∞ [rad];
         decay: κf [1/s]; separation: the e2 loop's slowest rate over K10 (see
-        :func:`e2_rate_factor`).
+        :func:`e2_rate_factor`); sampling: the most the e2 loop's fastest rate times the
+        control period may be (see :func:`sampled_inertia`).
     """
 
     k10: float = 5.0
@@ -85,6 +109,7 @@ class ArmRates:
     mu_inf: float = 0.02
     decay: float = 1.0
     separation: float = 3.0
+    sampling: float = 1.2
 
 
 ARM_RATES = ArmRates()
@@ -107,11 +132,55 @@ def e2_rate_factor(M: np.ndarray) -> float:
     return float(np.linalg.eigvalsh(d[:, None] * np.linalg.inv(M) * d[None, :]).min())
 
 
+def e2_fastest_factor(M: np.ndarray, inertia: np.ndarray) -> float:
+    """λ_max(D^½ M⁻¹ D^½), D = diag(inertia): the e2 loop's fastest rate per unit κ20.
+
+    With K20 = κ20 D the e2 loop (37) ė2 = −M⁻¹ K20 e2 + … has its fastest mode at κ20 times
+    this (the largest generalised eigenvalue of D x = λ M x); it grows with each entry of D.
+    """
+    d = np.sqrt(inertia)
+    return float(np.linalg.eigvalsh(d[:, None] * np.linalg.inv(M) * d[None, :]).max())
+
+
+def sampled_inertia(M: np.ndarray, kappa20: float, dt: float,
+                    rates: ArmRates = ARM_RATES) -> np.ndarray:
+    """The inertias D the gains are normalised by: diag(M), capped where the period cannot carry it.
+
+    The e2 loop's fastest mode, κ20 · λ_max(D^½ M⁻¹ D^½) (:func:`e2_fastest_factor`) plus the
+    damping injection λd, is a pole 1 − rate·dt of the loop sampled every dt, which needs
+    rate·dt < 2 to be stable and alternates sign every step above 1; the rule keeps
+    rate·dt ≤ ``rates.sampling``. When D = diag(M) breaks it (stages in series along one
+    axis: M_ij is the mass beyond the farther stage, so M_ii is nearly the whole tip's mass
+    while a light stage slides against its neighbours with its own), joint i's entry is
+    lowered to D_i = min(M_ii, θ / (M⁻¹)_ii), with 1 / (M⁻¹)_ii the inertia the joint moves
+    with every other joint free, and θ the largest value that meets the bound (bisection:
+    the rate grows with θ). Every joint whose coupling ratio M_ii (M⁻¹)_ii is below θ keeps
+    M_ii; an arm that meets the bound keeps diag(M) exactly (every arm of the survey), and so
+    does a period so long that the damping alone exceeds it (nothing in D could help).
+    """
+    inertia = np.diag(M).copy()
+    bound = rates.sampling / dt - DEFAULT_RECOVERY.damping
+    if bound <= 0.0 or kappa20 * e2_fastest_factor(M, inertia) <= bound:
+        return inertia
+    free = 1.0 / np.diag(np.linalg.inv(M))          # the joint's inertia, the others free
+    ratio = inertia / free                          # M_ii (M⁻¹)_ii >= 1
+    lo, hi = 0.0, float(ratio.max())                # θ = hi: D = diag(M), over the bound
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if kappa20 * e2_fastest_factor(M, np.minimum(inertia, mid * free)) <= bound:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 1e-12 * hi:
+            break
+    return np.minimum(inertia, lo * free)
+
+
 def default_gains(model, scenario: Scenario, rates: ArmRates = ARM_RATES) -> GainSet:
     """GainSet for ``model`` by the inertia-normalised rule; the funnel contains e1(0)."""
     M = model.mass_matrix(np.asarray(model.home))
-    inertia = np.diag(M).copy()
     kappa20 = max(rates.kappa20, rates.separation * rates.k10 / e2_rate_factor(M))
+    inertia = sampled_inertia(M, kappa20, scenario.dt, rates)
     kappa21 = rates.kappa21 * kappa20 / rates.kappa20
     q0, _ = scenario.initial_state(model)
     centre = scenario.reference.centre_for(model)
@@ -176,5 +245,5 @@ def default_scenario(model, *, duration: float = 30.0, dt: float = 1e-3,
 
 
 
-__all__ = ["ARM_RATES", "ArmRates", "default_gains", "e2_rate_factor",
-           "default_scenario", "reach"]
+__all__ = ["ARM_RATES", "ArmRates", "default_gains", "default_scenario", "e2_fastest_factor",
+           "e2_rate_factor", "reach", "sampled_inertia"]

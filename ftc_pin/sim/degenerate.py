@@ -12,7 +12,9 @@ wrong; before it, the arm is the model and nothing else.
 
 * **saturated**: a joint whose law asked for more than its effort limit (|u| > u_m) during
   at least :data:`SATURATED_FRACTION` of the fault-free steps, once that part lasts
-  :data:`MIN_JUDGED_TIME`: the actuators, not the controller, set the motion;
+  :data:`MIN_JUDGED_TIME`: the actuators, not the controller, set the motion (or gains
+  whose loop the control period cannot carry chatter between the limits: issue 37, item 9,
+  :func:`~ftc_pin.presets.arms.sampled_inertia`);
 * **out of range**: a joint's position beyond its URDF limits by more than
   :data:`RANGE_MARGIN` of its range (ftc_pin's Pinocchio plant does not enforce position
   limits, so the run swept where the arm cannot go); a joint without finite limits is not
@@ -124,7 +126,7 @@ def _saturation_causes(saturated: np.ndarray, names: list) -> list[str]:
         return []
     return [f"{names[j]} saturated {100 * share[j]:.0f} % of the fault-free run (the actuators, "
             "not the controller, set the motion: check the URDF's <inertial> and <limit "
-            "effort>, and the scenario's stages)"]
+            "effort>, the scenario's stages, and gains too fast for the control period dt)"]
 
 
 def _range_causes(position: np.ndarray, names: list, ranges: JointRanges) -> list[str]:
