@@ -6,7 +6,8 @@ u_m = 100 N·m, which sets the scale factors below):
 
 * reference: per-joint sinusoids of 0.3 rad (less near a position limit),
   0.1 Hz, phases spread by π/3, around the home pose (SRDF posture or
-  neutral); initial error 0.1 rad on every joint, zero velocity;
+  neutral); initial error 0.1 rad on every joint (a prismatic joint: at most
+  a third of its amplitude, in m), zero velocity;
 * stage 1 (0 s): friction F_v = 0.01 u_m N·m·s/rad, F_c = 0.004 u_m N·m
   (paper: 1 and 0.4 for u_m = 100) and saturation at the URDF effort limits;
 * stage 2 (10 s): an end-effector force along world x of
@@ -68,6 +69,14 @@ arm of the survey is changed (every one meets the bound with D = diag(M)); on th
 the stages' K20 fall from 77, 73, 70 to 48, 24, 46 N·s/m and nothing saturates after the
 start. The slowest e2 mode is then below 3 · K10 on such an arm (the separation yields to the
 period).
+
+**Prismatic joints** (m and N): the gain rule is unit-free (K20 per unit inertia, kg for a
+prismatic joint; K10 on the dimensionless z), and the reference amplitude is already
+metre-sized (at most 0.8 of the distance from home to the nearer limit). The initial error
+is a rad number, 0.1, which on a prismatic joint is at most a third of its amplitude
+(:func:`initial_errors`). The funnel's widths, μ0 = 0.2 and μ∞ = 0.02, read as metres on a
+prismatic joint: a 2 cm final tolerance, what 0.02 rad gives a revolute joint at a
+0.5–1 m lever, so they are kept.
 """
 
 from __future__ import annotations
@@ -81,6 +90,7 @@ from ftc_pin.control.funnel import Funnel
 from ftc_pin.control.gains import GainSet
 from ftc_pin.control.recovery import DEFAULT_RECOVERY
 from ftc_pin.control.reference import SinusoidReference
+from ftc_pin.model.units import units_of
 from ftc_pin.plant.actuators import BiasFault, LossOfEffectiveness, Saturation
 from ftc_pin.plant.disturbances import ExternalForce, Friction
 from ftc_pin.sim.scenario import PAPER_STAGES, Scenario
@@ -208,6 +218,23 @@ def reach(model) -> float:
     return max(float(np.linalg.norm(ee - base)), 0.1)
 
 
+def initial_errors(model, reference: SinusoidReference, initial_error: float) -> np.ndarray:
+    """e1(0) per joint [rad; m]: ``initial_error``, on a prismatic joint at most a third of its A.
+
+    0.1 is a rad number (a third of the 0.3 rad swing). The reference's amplitude is already
+    metre-sized on a prismatic joint (``SinusoidReference.around`` keeps it within 0.8 of the
+    distance from home to the nearer limit: 0.036 m for a 0.3 m stage whose home is at 15 %
+    of it), but 0.1 read as metres is a third of a 0.3 m stroke and can start a 0.13 m stage
+    (home 0.02 m) beyond its upper limit (0.133 m). The ratio of the revolute case, A / 3,
+    keeps the start within the range: A |sin φ| + A / 3 ≤ 0.96 of the distance to the nearer
+    limit (A ≤ 0.8 of it, |sin φ| ≤ 0.87 for the phases kπ/3). Revolute and continuous joints
+    keep ``initial_error`` unchanged, so no revolute arm's scenario moves.
+    """
+    amplitude = np.broadcast_to(np.asarray(reference.amplitude, dtype=float), (model.nv,))
+    prismatic = np.array([u.kind == "prismatic" for u in units_of(model)], dtype=bool)
+    return np.where(prismatic, np.minimum(initial_error, amplitude / 3.0), initial_error)
+
+
 def default_scenario(model, *, duration: float = 30.0, dt: float = 1e-3,
                      effort_limit: float | None = None, initial_error: float = 0.1) -> Scenario:
     """The paper's four stages scaled to ``model`` (see the module docstring).
@@ -218,7 +245,8 @@ def default_scenario(model, *, duration: float = 30.0, dt: float = 1e-3,
         dt: step [s].
         effort_limit: u_m for every joint [N·m], overriding the URDF's
             (needed when the URDF has none).
-        initial_error: e1(0) on every joint [rad].
+        initial_error: e1(0) on every revolute joint [rad]; a prismatic joint's is at most a
+            third of its amplitude [m] (:func:`initial_errors`).
     """
     saturation = Saturation(effort_limit) if effort_limit is not None else Saturation()
     u_m = saturation.resolve(model)
@@ -227,7 +255,8 @@ def default_scenario(model, *, duration: float = 30.0, dt: float = 1e-3,
     coulomb = np.minimum(0.004 * u_m, PAPER_ACCELERATION["coulomb"] * inertia)
     bias = np.minimum(0.05 * u_m, PAPER_ACCELERATION["bias"] * inertia)
     reference = SinusoidReference.around(model, amplitude=0.3, frequency=0.1)
-    offset0 = reference.sample(0.0, model.nv).offset + initial_error
+    offset0 = reference.sample(0.0, model.nv).offset + initial_errors(model, reference,
+                                                                      initial_error)
     force = 0.045 * float(u_m.max()) / reach(model)
     jx = np.abs(model.ee_jacobian(np.asarray(model.home))[0])   # d(ee x)/dq at home [m]
     with np.errstate(divide="ignore"):
@@ -246,4 +275,4 @@ def default_scenario(model, *, duration: float = 30.0, dt: float = 1e-3,
 
 
 __all__ = ["ARM_RATES", "ArmRates", "default_gains", "default_scenario", "e2_fastest_factor",
-           "e2_rate_factor", "reach", "sampled_inertia"]
+           "e2_rate_factor", "initial_errors", "reach", "sampled_inertia"]
