@@ -41,6 +41,27 @@ def random_configuration(model, rng):
     return model.integrate(np.asarray(model.home), rng.uniform(-1.0, 1.0, size=model.nv))
 
 
+def spin_arm(velocity_limit: float):
+    """A two-joint arm built in Pinocchio: "spin", a revolute-unbounded joint (nq = 2, no range),
+    then "elbow", limited to ±1 rad; 50 N·m limits, ``velocity_limit`` [rad/s] on both."""
+    import pinocchio as pin
+
+    model = pin.Model()
+    j1 = model.addJoint(0, pin.JointModelRUBZ(), pin.SE3.Identity(), "spin")
+    model.appendBodyToJoint(j1, pin.Inertia.FromBox(1.0, 0.3, 0.1, 0.1),
+                            pin.SE3(np.eye(3), np.array([0.15, 0.0, 0.0])))
+    j2 = model.addJoint(j1, pin.JointModelRY(), pin.SE3(np.eye(3), np.array([0.3, 0.0, 0.0])),
+                        "elbow")
+    model.appendBodyToJoint(j2, pin.Inertia.FromBox(0.5, 0.2, 0.05, 0.05),
+                            pin.SE3(np.eye(3), np.array([0.1, 0.0, 0.0])))
+    model.addFrame(pin.Frame("tip", j2, 0, pin.SE3(np.eye(3), np.array([0.2, 0.0, 0.0])),
+                             pin.OP_FRAME))
+    model.effortLimit[:] = 50.0
+    model.lowerPositionLimit[2], model.upperPositionLimit[2] = -1.0, 1.0
+    model.velocityLimit[:] = velocity_limit
+    return ftc_pin.RobotModel(model, name="spin", end_effector="tip")
+
+
 def _bad_input_rows():
     """test_bad_input's (case, verdict, seen) of this process, as plain tuples."""
     module = sys.modules.get("test_bad_input")

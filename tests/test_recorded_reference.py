@@ -16,8 +16,8 @@ import subprocess
 import sys
 
 import numpy as np
-import pinocchio as pin
 import pytest
+from conftest import spin_arm
 
 import ftc_pin
 from ftc_pin.control.recorded import RecordedReference
@@ -477,20 +477,7 @@ def test_bad_file_tables_are_refused_in_one_line(table, words, tmp_path):
 def test_a_continuous_joint_winds_on_its_circle():
     """A continuous joint (nq = 2) records its angle past 2π without being taken for degrees;
     the centre is (cos θ0, sin θ0) and q_d lands on the circle."""
-    model = pin.Model()
-    j1 = model.addJoint(0, pin.JointModelRUBZ(), pin.SE3.Identity(), "spin")
-    model.appendBodyToJoint(j1, pin.Inertia.FromBox(1.0, 0.3, 0.1, 0.1),
-                            pin.SE3(np.eye(3), np.array([0.15, 0.0, 0.0])))
-    j2 = model.addJoint(j1, pin.JointModelRY(), pin.SE3(np.eye(3), np.array([0.3, 0.0, 0.0])),
-                        "elbow")
-    model.appendBodyToJoint(j2, pin.Inertia.FromBox(0.5, 0.2, 0.05, 0.05),
-                            pin.SE3(np.eye(3), np.array([0.1, 0.0, 0.0])))
-    model.addFrame(pin.Frame("tip", j2, 0, pin.SE3(np.eye(3), np.array([0.2, 0.0, 0.0])),
-                             pin.OP_FRAME))
-    model.effortLimit[:] = 50.0
-    model.lowerPositionLimit[2], model.upperPositionLimit[2] = -1.0, 1.0
-    model.velocityLimit[:] = 5.0
-    robot = ftc_pin.RobotModel(model, name="spin", end_effector="tip")
+    robot = spin_arm(velocity_limit=5.0)
     t = np.linspace(0.0, 4.0, 81)
     ref = RecordedReference(times=t, names=("elbow", "spin"),
                             positions=np.stack([0.3 * np.sin(t), 0.5 + 1.7 * t], axis=1))

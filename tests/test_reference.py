@@ -11,10 +11,9 @@ import math
 import sys
 
 import numpy as np
-import pinocchio as pin
 import pytest
+from conftest import spin_arm
 
-import ftc_pin
 from ftc_pin.control.reference import Reference, SinusoidReference
 from ftc_pin.control.waypoints import (
     QUINTIC_PEAK_ACCELERATION,
@@ -340,20 +339,7 @@ def test_times_from_the_arms_velocity_limits(arm):
 def test_a_continuous_joint_takes_offsets_on_its_circle():
     """A revolute-unbounded joint (nq = 2, no range) and a limited one: the waypoint offset of
     7 rad is added on the circle, only the limited joint is checked against its range."""
-    model = pin.Model()
-    j1 = model.addJoint(0, pin.JointModelRUBZ(), pin.SE3.Identity(), "spin")
-    model.appendBodyToJoint(j1, pin.Inertia.FromBox(1.0, 0.3, 0.1, 0.1),
-                            pin.SE3(np.eye(3), np.array([0.15, 0.0, 0.0])))
-    j2 = model.addJoint(j1, pin.JointModelRY(), pin.SE3(np.eye(3), np.array([0.3, 0.0, 0.0])),
-                        "elbow")
-    model.appendBodyToJoint(j2, pin.Inertia.FromBox(0.5, 0.2, 0.05, 0.05),
-                            pin.SE3(np.eye(3), np.array([0.1, 0.0, 0.0])))
-    model.addFrame(pin.Frame("tip", j2, 0, pin.SE3(np.eye(3), np.array([0.2, 0.0, 0.0])),
-                             pin.OP_FRAME))
-    model.effortLimit[:] = 50.0
-    model.lowerPositionLimit[2], model.upperPositionLimit[2] = -1.0, 1.0
-    model.velocityLimit[:] = 3.0
-    robot = ftc_pin.RobotModel(model, name="spin", end_effector="tip")
+    robot = spin_arm(velocity_limit=3.0)
     assert not robot.is_euclidean
     with pytest.raises(ReferenceBeyondLimits) as info:
         WaypointReference(points=[[0, 0], [4.0, 1.5]], times=[0, 3]).check(robot)
