@@ -33,8 +33,9 @@ RUN_COLUMNS = (("sample", "sample", ""), ("controller", "controller", ""),
                ("max_abs_error", "max |e|", "rad"), ("funnel_violations", "funnel exits", ""),
                ("saturation_time", "saturated", "s"), ("recovery_time", "recovery", "s"),
                ("diag_detected", "diagnosed", ""), ("diag_delay", "delay", "s"))
-#: a simulate run's metrics table: (metrics key, header, unit)
-SIMULATE_COLUMNS = (("status", "status", ""), ("ise", "ISE", "rad²"), ("iae", "IAE", "rad·s"),
+#: a simulate run's metrics table: (metrics key, header, unit); ISE and IAE are the paper's
+#: (56)-(57), sums over the samples (sim/metrics.py), so rad² and rad, not integrals
+SIMULATE_COLUMNS = (("status", "status", ""), ("ise", "ISE", "rad²"), ("iae", "IAE", "rad"),
                     ("max_abs_error", "max |e|", "rad"),
                     ("funnel_violations", "funnel exits", ""),
                     ("saturation_time", "saturated", "s"),
