@@ -279,6 +279,14 @@ class ReferenceFileError(InvalidReference):
     """
 
 
+class UnreachablePath(InvalidReference):
+    """An end-effector path the arm cannot follow: the CLIK residual exceeds its tolerance.
+
+    (Out of reach, through a singularity, or blocked by a joint limit; the message names the
+    time, the residual and the point.)
+    """
+
+
 class ReferenceBeyondLimits(InvalidReference):
     """A reference leaves the arm's position or velocity limits, or is not finite, at some sample.
 
