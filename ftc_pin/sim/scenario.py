@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from ftc_pin._validation import check_memory, given, number, numeric_array, text, vector
+from ftc_pin.control.ee_path import EndEffectorPath
 from ftc_pin.control.recorded import RecordedReference
 from ftc_pin.control.reference import Reference, SinusoidReference, bound
 from ftc_pin.exceptions import InvalidParameter, InvalidType, ResourceLimit, UnknownJoint
@@ -271,7 +272,10 @@ def paper_scenario(**overrides) -> Scenario:
 
 
 def _start(reference, nv: int) -> np.ndarray:
-    """δ(0) of ``reference``, shape (nv,): zero for a recording (its centre is its first sample)."""
-    if isinstance(reference, RecordedReference):
+    """δ(0) of ``reference``, shape (nv,): zero for a recording or an end-effector path.
+
+    (Bound to an arm, either one's centre is its first sample.)
+    """
+    if isinstance(reference, (RecordedReference, EndEffectorPath)):
         return np.zeros(nv)
     return np.asarray(reference.sample(0.0, nv).offset, dtype=float)

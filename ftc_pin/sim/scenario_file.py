@@ -33,6 +33,16 @@ duration (its start to at most half of it), as the command line does::
     # topic = "/joint_states"      # a bag with several trajectory topics
     # ignore_extra = false         # true: drop recorded joints the arm does not control
     # smoothing = 0.0              # λ of a smoothing spline (0: interpolate)
+    # or an end-effector path (EndEffectorPath), offsets [m] from the home end-effector point,
+    # turned into joint samples by damped least-squares CLIK when bound to the arm:
+    # [reference]
+    # kind = "ee_path"
+    # shape = "circle"             # line (start, end) | circle (centre, radius, normal) |
+    # duration = 4.0               # [s]              waypoints (points, times)
+    # centre = [0.0, 0.0, -0.1]    # [m]
+    # radius = 0.1                 # [m]
+    # normal = "x"                 # the axis normal to the circle's plane
+    # seed = [0.0, 1.0]            # where the first solve starts (default: the home)
 
     [saturation]                   # Saturation
     limits = 100.0
@@ -63,7 +73,10 @@ sinusoid field by field, as before; one with another kind builds that kind from 
 keeping the scenario's reference centre (the arm's home) unless ``centre`` is given.
 ``kind = "file"`` reads the recording at ``path`` (relative to the TOML file's folder) and keeps
 the scenario's initial tracking error (:meth:`~ftc_pin.sim.scenario.Scenario.tracking`): its
-centre is its own first sample, not the arm's home. An unknown kind, or a key the kind does
+centre is its own first sample, not the arm's home. ``kind = "ee_path"`` builds an
+:class:`~ftc_pin.control.ee_path.EndEffectorPath` from its keys; it needs the arm, so its
+CLIK runs when the simulator binds it (:func:`~ftc_pin.control.reference.bound`), and it too
+keeps the initial tracking error. An unknown kind, or a key the kind does
 not have, is refused in one line that lists the valid ones.
 
 Python 3.11's ``tomllib`` reads the file (``tomli`` on 3.10), as UTF-8; a UTF-8
@@ -79,6 +92,7 @@ from typing import Any
 
 from ftc_pin._validation import boolean, given, names, number, numeric_array, text
 from ftc_pin.control.baselines.tuning_rule import TuningRule
+from ftc_pin.control.ee_path import EndEffectorPath
 from ftc_pin.control.funnel import Funnel
 from ftc_pin.control.gains import GainSet
 from ftc_pin.control.recorded import RecordedReference
@@ -99,7 +113,8 @@ _PIECES = {"reference": SinusoidReference, "saturation": Saturation, "friction":
            "external_force": ExternalForce}
 #: The ``[reference] kind = ...`` values and the dataclass each builds.
 REFERENCE_KINDS = {"sinusoid": SinusoidReference, "hold": HoldReference,
-                   "waypoints": WaypointReference, "file": RecordedReference}
+                   "waypoints": WaypointReference, "file": RecordedReference,
+                   "ee_path": EndEffectorPath}
 #: The keys of ``[reference] kind = "file"`` and their annotations.
 FILE_KEYS = {"path": "str", "topic": "str", "ignore_extra": "bool", "smoothing": "float"}
 _SCALAR_FIELDS = {"duration", "dt", "integrator", "initial_offset", "initial_velocity",
@@ -201,6 +216,8 @@ def _reference(table, base, folder: Path | None = None):
         return _file_reference(table, folder)
     cls = REFERENCE_KINDS[kind]
     where = f"reference (kind = \"{kind}\")"
+    if kind == "ee_path":   # its centre is a circle's, not the scenario's configuration
+        return _build(cls, table, where)
     if isinstance(base, cls) and kind == "sinusoid":
         return _build(cls, table, where, base=base)
     centre = getattr(base, "centre", None)
@@ -319,7 +336,7 @@ def _apply(data: dict, scenario: Scenario, gains: GainSet | None, source: str,
         T = updates["duration"]
         t0 = scenario.metrics_window[0]
         updates["metrics_window"] = (min(t0, 0.5 * T), T)
-    recorded = isinstance(updates.get("reference"), RecordedReference)
+    recorded = isinstance(updates.get("reference"), (RecordedReference, EndEffectorPath))
     if recorded and "initial_offset" not in updates:   # keep e(0): Scenario.tracking
         updates["initial_offset"] = scenario.tracking(updates["reference"]).initial_offset
     try:
