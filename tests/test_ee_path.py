@@ -214,3 +214,20 @@ def test_a_run_on_the_ur5_tracks_a_line(ur5):
     result = simulate(default_gains(ur5, sc).controller("bc", ur5), sc)
     worst, rms = ee_tracking_error(result, ur5, path)
     assert worst < 5e-3 and rms < 2e-3
+
+
+def test_metrics_json_reports_the_end_effector_error_of_an_ee_path_run(arm, tmp_path):
+    from ftc_pin.experiments.arm_runs import run_arm, write_outputs
+
+    path = EndEffectorPath(shape="line", duration=1.0, start=[-0.3, 0, 0], end=[-0.3, 0, 0.1],
+                           seed=BENT)
+    sc = Scenario(duration=1.0, reference=path, metrics_window=(0.0, 1.0))
+    run = run_arm(arm, controllers=("ftbceso",), scenario=sc, gains=PAPER_GAINS)
+    summary = write_outputs(run, arm, tmp_path, figures=False)
+    worst, rms = ee_tracking_error(run["results"]["ftbceso"], arm, path)
+    assert summary["ee_error"] == {"ftbceso": {"max_m": worst, "rms_m": rms}}
+    assert worst < 1e-3
+    assert "ee_error" not in write_outputs(
+        run_arm(arm, controllers=("bc",), scenario=Scenario(duration=0.2, metrics_window=(0.0, 0.2)),
+                gains=PAPER_GAINS),
+        arm, tmp_path / "sinusoid", figures=False)

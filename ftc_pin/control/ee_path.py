@@ -360,9 +360,15 @@ def ee_tracking_error(result, model, path: EndEffectorPath) -> tuple[float, floa
             and ``q`` (T, nq)).
         model: the arm it ran (its ``ee_position``).
         path: the path it followed.
+
+    Only the finite samples count (a diverged run's up to its divergence); (nan, nan) if none.
     """
     t = np.asarray(result.t, dtype=float)
     q = np.asarray(result.q, dtype=float)
+    finite = np.all(np.isfinite(q), axis=1)
+    t, q = t[finite], q[finite]
+    if t.size == 0:
+        return math.nan, math.nan
     achieved = np.array([model.ee_position(qk) for qk in q])
     dist = np.linalg.norm(achieved - path.desired(model, t), axis=1)
     return float(dist.max()), float(np.sqrt(np.mean(dist ** 2)))

@@ -17,6 +17,7 @@ import math
 from pathlib import Path
 
 from ftc_pin._outputs import write_text, writing_into
+from ftc_pin.control.ee_path import EndEffectorPath, ee_tracking_error
 from ftc_pin.control.gains import GainSet
 from ftc_pin.control.recovery import Recovery
 from ftc_pin.presets.arms import default_gains, default_scenario
@@ -103,6 +104,8 @@ def write_outputs(run: dict, robot, out_dir, *, plant=None, figures=True, extra=
         "recovery": next(iter(results.values())).metadata.get("recovery"),
         "controllers": {k: controller_summary(r, scenario) for k, r in results.items()},
     }
+    if isinstance(scenario.reference, EndEffectorPath):
+        summary["ee_error"] = ee_error_summary(results, robot, scenario.reference)
     if extra:
         summary.update(extra)
     names, _ = run_files(results, figures=figures)
@@ -140,6 +143,19 @@ def controller_summary(result, scenario: Scenario) -> dict:
     entry.update({k: (None if isinstance(v, float) and not math.isfinite(v) else v)
                   for k, v in m.items()})
     return entry
+
+
+def ee_error_summary(results: dict, robot, path: EndEffectorPath) -> dict:
+    """metrics.json's ``ee_error``: per controller ‖p(q(t)) − p_d(t)‖ max and RMS [m].
+
+    Over the run's finite samples (a diverged run up to its divergence); null when none.
+    """
+    out = {}
+    for kind, result in results.items():
+        worst, rms = ee_tracking_error(result, robot, path)
+        out[kind] = {"max_m": worst if math.isfinite(worst) else None,
+                     "rms_m": rms if math.isfinite(rms) else None}
+    return out
 
 
 def _json_safe(event: dict) -> dict:
