@@ -231,3 +231,20 @@ def test_metrics_json_reports_the_end_effector_error_of_an_ee_path_run(arm, tmp_
         run_arm(arm, controllers=("bc",), scenario=Scenario(duration=0.2, metrics_window=(0.0, 0.2)),
                 gains=PAPER_GAINS),
         arm, tmp_path / "sinusoid", figures=False)
+
+
+def test_a_scenario_file_with_an_ee_path_runs_as_the_python_form(arm, tmp_path):
+    from ftc_pin.sim.scenario_file import load_scenario_file
+
+    file = tmp_path / "circle.toml"
+    file.write_text('duration = 1.0\nmetrics_window = [0.0, 1.0]\n[reference]\nkind = "ee_path"\n'
+                    'shape = "circle"\nduration = 1.0\ncentre = [-0.3, 0.0, 0.0]\n'
+                    'radius = 0.04\nnormal = "y"\nseed = [0.0, 1.0]\n', encoding="utf-8")
+    sc, _ = load_scenario_file(file, Scenario())
+    path = EndEffectorPath(shape="circle", duration=1.0, centre=[-0.3, 0.0, 0.0], radius=0.04,
+                           normal="y", seed=BENT)
+    direct = Scenario(duration=1.0, metrics_window=(0.0, 1.0), reference=path,
+                      initial_offset=sc.initial_offset)
+    a = simulate(PAPER_GAINS.controller("bc", arm), sc)
+    b = simulate(PAPER_GAINS.controller("bc", arm), direct)
+    np.testing.assert_array_equal(a.q, b.q)
