@@ -109,9 +109,34 @@ def test_waypoints_are_reached_at_their_times(ur5):
     assert np.abs(v).max() < 1e-2     # at rest at each waypoint (the spline through q)
 
 
+def test_a_line_with_the_orientation_held_keeps_the_home_rotation(ur5):
+    path = EndEffectorPath(shape="line", duration=2.0, end=[-0.1, 0.1, 0.1], orientation="hold")
+    sol = ee_path_reference(ur5, path)
+    data = ur5.model.createData()
+    frame = ur5.model.getFrameId(ur5.end_effector)
+    pin.framesForwardKinematics(ur5.model, data, ur5.home)
+    home = data.oMf[frame].copy()
+    t = np.linspace(0.0, 2.0, 301)
+    offsets = sol.reference.sample_many(t, ur5.nv).offset
+    centre = sol.reference.centre_for(ur5)
+    for tk, d in zip(t, offsets):
+        pin.framesForwardKinematics(ur5.model, data, pin.integrate(ur5.model, centre, d))
+        pose = data.oMf[frame]
+        # the angle of R Rₕᵀ from its trace, not log3: a second computation
+        cos = np.clip((np.trace(pose.rotation @ home.rotation.T) - 1) / 2, -1, 1)
+        assert np.arccos(cos) < 1e-3
+        want = home.translation + np.array([-0.1, 0.1, 0.1]) * _s(tk / 2.0)
+        assert np.linalg.norm(pose.translation - want) < 1e-4
+    assert 0 < sol.max_angle_error < 1e-3
+    with pytest.raises(UnreachablePath) as info:   # the wrist held, a stretched arm cannot go sideways
+        ee_path_reference(ur5, EndEffectorPath(shape="line", duration=2.0, end=[0, 0.1, 0],
+                                               orientation="hold"))
+    _one_line(info, "rad off", "orientation = \"free\"")
+
+
 @pytest.mark.parametrize("path, words", [
     (EndEffectorPath(shape="line", duration=2.0, end=[5.0, 0.0, 0.0]),
-     ["cannot be followed at t = ", "residual", "mm > tolerance 1 mm", "make the path smaller"]),
+     ["cannot be followed at t = ", "residual", "mm (tolerance 1 mm)", "make the path smaller"]),
 ])
 def test_an_unreachable_path_on_the_ur5_is_refused_in_one_line(ur5, path, words):
     with pytest.raises(UnreachablePath) as info:
@@ -144,6 +169,8 @@ BAD_PATHS = [
     ({"shape": "waypoints", "points": [[0, 0, 0]], "times": [0]}, "at least 2 finite"),
     ({"shape": "line", "duration": 1.0, "end": [0, 0, 0.1], "damping": 0.0},
      "damping must be a finite number > 0"),
+    ({"shape": "line", "duration": 1.0, "end": [0, 0, 0.1], "orientation": "fixed"},
+     "orientation must be one of free, hold"),
 ]
 
 

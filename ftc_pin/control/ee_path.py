@@ -22,6 +22,9 @@ the world-aligned frame (``pinocchio.computeFrameJacobian``, ``LOCAL_WORLD_ALIGN
 
     Δq = −Jᵀ (J Jᵀ + λ² I)⁻¹ err,    q ← clamp(q ⊕ Δq)   (``pinocchio.integrate``),
 
+With ``orientation = "hold"`` the home end-effector orientation R_h is kept too: err gains the
+world-frame angle log3(R(q) R_hᵀ) [rad] (``pinocchio.log3``; its residual is refused above
+``angle_tolerance``) and J all six rows (an arm needs six joints for it). The step is
 repeated (Newton steps, warm-started at q_{k−1}; the first sample from ``seed``, by default
 the home) until ‖err‖ < 1e-9 m or the iteration budget is spent. The damping λ [m] keeps the
 step bounded near a singularity (where J Jᵀ is singular; a planar arm's J Jᵀ always is), and
@@ -53,6 +56,8 @@ from ftc_pin.control.waypoints import quintic
 from ftc_pin.exceptions import InvalidReference, UnreachablePath
 
 SHAPES = ("line", "circle", "waypoints")
+#: ``orientation``: position only, or the home end-effector orientation held along the path.
+ORIENTATIONS = ("free", "hold")
 #: The plane-normal axes of a circle and the in-plane axes (u, w) of each.
 AXES = {"x": (1, 2), "y": (2, 0), "z": (0, 1)}
 _CONVERGED = 1e-9          # [m]: a CLIK solve stops below this residual
@@ -89,6 +94,8 @@ class PathSolution(NamedTuple):
         positions: the desired end-effector points p_d(t_k), shape (m, 3) [m], world frame.
         max_error: max over k of ‖p(q_k) − p_d(t_k)‖ [m] (the CLIK residual).
         rms_error: its root mean square over the samples [m].
+        max_angle_error: max over k of the orientation error ‖log3(R(q_k) R_dᵀ)‖ [rad] when the
+            path holds the orientation (0 otherwise).
     """
 
     reference: RecordedReference
@@ -96,6 +103,7 @@ class PathSolution(NamedTuple):
     positions: np.ndarray
     max_error: float
     rms_error: float
+    max_angle_error: float = 0.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -114,6 +122,9 @@ class EndEffectorPath:
         seed: the configuration the first solve starts from, shape (nq,); None: the home.
         damping: λ > 0 of the damped least squares [m].
         tolerance: the largest CLIK residual accepted at any sample [m].
+        orientation: ``"free"`` (position only: 3 task rows) or ``"hold"`` (keep the home
+            end-effector orientation too: 6 rows, the angle error log3(R R_dᵀ)).
+        angle_tolerance: with ``"hold"``, the largest orientation error accepted [rad].
         dt_ik: the spacing of the IK samples [s].
     """
 
@@ -129,6 +140,8 @@ class EndEffectorPath:
     seed: Any = None
     damping: float = 1e-2
     tolerance: float = 1e-3
+    orientation: str = "free"
+    angle_tolerance: float = 1e-3
     dt_ik: float = 0.01
     _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
@@ -136,7 +149,11 @@ class EndEffectorPath:
         if not isinstance(self.shape, str) or self.shape not in SHAPES:
             raise InvalidReference(f"ee_path shape must be one of {', '.join(SHAPES)}, got "
                                    f"{given(self.shape)}.")
-        for name, unit in (("damping", "m"), ("tolerance", "m"), ("dt_ik", "s")):
+        if not isinstance(self.orientation, str) or self.orientation not in ORIENTATIONS:
+            raise InvalidReference(f"orientation must be one of {', '.join(ORIENTATIONS)}, got "
+                                   f"{given(self.orientation)}.")
+        for name, unit in (("damping", "m"), ("tolerance", "m"), ("dt_ik", "s"),
+                           ("angle_tolerance", "rad")):
             object.__setattr__(self, name, _positive(name, getattr(self, name), unit))
         if self.seed is not None:
             seed = numeric_array("seed", self.seed, error=InvalidReference).copy()
@@ -276,39 +293,49 @@ def _clamp(q: np.ndarray, ranges) -> tuple[np.ndarray, list[str]]:
     return q, at_limit
 
 
-def _clik(model, data, q: np.ndarray, target: np.ndarray, damping: float, iterations: int,
-          ranges) -> tuple[np.ndarray, float, list[str]]:
+def _clik(model, data, q: np.ndarray, target: np.ndarray, rotation: np.ndarray | None,
+          damping: float, iterations: int, ranges) -> tuple[np.ndarray, float, float, list[str]]:
     """Damped least-squares Newton steps from q towards ``target`` (module docstring).
 
-    Returns (q, residual ‖p(q) − target‖ [m], the joints clamped at a limit).
+    ``rotation``: the end-effector orientation R_d (3, 3) to hold too, or None (position only).
+    Returns (q, residual ‖p(q) − target‖ [m], angle ‖log3(R R_dᵀ)‖ [rad] (0 without
+    ``rotation``), the joints clamped at a limit).
     """
     import pinocchio as pin
 
     pm, frame = model.model, model.ee_frame_id
-    lam2 = damping * damping * np.eye(3)
+    rows = 3 if rotation is None else 6
+    lam2 = damping * damping * np.eye(rows)
     at_limit: list[str] = []
     for _ in range(iterations + 1):
         pin.framesForwardKinematics(pm, data, q)
-        err = data.oMf[frame].translation - target
-        residual = float(np.linalg.norm(err))
-        if residual < _CONVERGED:
+        pose = data.oMf[frame]
+        err = pose.translation - target
+        if rotation is not None:   # world-frame angle, as the LOCAL_WORLD_ALIGNED rows of J
+            err = np.concatenate([err, pin.log3(pose.rotation @ rotation.T)])
+        residual, angle = float(np.linalg.norm(err[:3])), float(np.linalg.norm(err[3:]))
+        if residual + angle < _CONVERGED:
             break
-        J = pin.computeFrameJacobian(pm, data, q, frame, pin.LOCAL_WORLD_ALIGNED)[:3]
+        J = pin.computeFrameJacobian(pm, data, q, frame, pin.LOCAL_WORLD_ALIGNED)[:rows]
         step = -J.T @ np.linalg.solve(J @ J.T + lam2, err)
         q, at_limit = _clamp(pin.integrate(pm, q, step), ranges)
-    return q, residual, at_limit
+    return q, residual, angle, at_limit
 
 
-def _refuse(path: EndEffectorPath, t: float, residual: float, point, at_limit,
+def _refuse(path: EndEffectorPath, t: float, residual: float, angle: float, point, at_limit,
             first: bool) -> UnreachablePath:
     limit = f"; joint(s) {', '.join(at_limit)} held at a limit" if at_limit else ""
+    held = path.orientation == "hold"
+    turned = (f" and the orientation {angle:.4g} rad off (tolerance {path.angle_tolerance:.4g} "
+              "rad)") if held else ""
+    free = ", or let the orientation free (orientation = \"free\")" if held else ""
     start = (" (the first solve starts from the arm's home, or seed: a stretched, singular "
              "home needs seed = a bent configuration)") if first else ""
     return UnreachablePath(
         f"the ee_path ({path.shape}) cannot be followed at t = {t:.4g} s: the CLIK residual "
-        f"is {residual * 1e3:.4g} mm > tolerance {path.tolerance * 1e3:.4g} mm at the point "
-        f"[{', '.join(f'{x:.4g}' for x in point)}] m{limit}{start}; make the path smaller or "
-        "move it nearer the home end-effector position.")
+        f"is {residual * 1e3:.4g} mm (tolerance {path.tolerance * 1e3:.4g} mm){turned} at the "
+        f"point [{', '.join(f'{x:.4g}' for x in point)}] m{limit}{start}; make the path smaller "
+        f"or move it nearer the home end-effector position{free}.")
 
 
 def ee_path_reference(model, path: EndEffectorPath) -> PathSolution:
@@ -337,19 +364,26 @@ def ee_path_reference(model, path: EndEffectorPath) -> PathSolution:
     ranges = position_ranges(model)
     neutral = model.neutral()
     data = model.model.createData()
+    rotation = None
+    if path.orientation == "hold":
+        import pinocchio as pin
+
+        pin.framesForwardKinematics(model.model, data, np.asarray(model.home, dtype=float))
+        rotation = data.oMf[model.ee_frame_id].rotation.copy()
     joints = np.empty((n, model.nv))
-    residuals = np.empty(n)
+    residuals, angles = np.empty(n), np.empty(n)
     for k in range(n):
         budget = _FIRST_ITERATIONS if k == 0 else _ITERATIONS
-        q, residuals[k], at_limit = _clik(model, data, q, targets[k], path.damping, budget, ranges)
-        if not residuals[k] <= path.tolerance:
-            raise _refuse(path, float(times[k]), float(residuals[k]), targets[k], at_limit,
-                          k == 0)
+        q, residuals[k], angles[k], at_limit = _clik(model, data, q, targets[k], rotation,
+                                                     path.damping, budget, ranges)
+        if not (residuals[k] <= path.tolerance and angles[k] <= path.angle_tolerance):
+            raise _refuse(path, float(times[k]), float(residuals[k]), float(angles[k]),
+                          targets[k], at_limit, k == 0)
         joints[k] = model.difference(neutral, q)
     reference = RecordedReference(times=times, names=tuple(model.joint_names),
                                   positions=joints).bound_to(model)
     return PathSolution(reference, times, targets, float(residuals.max()),
-                        float(np.sqrt(np.mean(residuals ** 2))))
+                        float(np.sqrt(np.mean(residuals ** 2))), float(angles.max()))
 
 
 def ee_tracking_error(result, model, path: EndEffectorPath) -> tuple[float, float]:
