@@ -43,6 +43,7 @@ duration (its start to at most half of it), as the command line does::
     # radius = 0.1                 # [m]
     # normal = "x"                 # the axis normal to the circle's plane
     # seed = [0.0, 1.0]            # where the first solve starts (default: the home)
+    # orientation = "free"         # free | hold (keep the home end-effector orientation)
 
     [saturation]                   # Saturation
     limits = 100.0
