@@ -248,11 +248,13 @@ def test_metrics_json_reports_the_end_effector_error_of_an_ee_path_run(arm, tmp_
 
     path = EndEffectorPath(shape="line", duration=1.0, start=[-0.3, 0, 0], end=[-0.3, 0, 0.1],
                            seed=BENT)
-    sc = Scenario(duration=1.0, reference=path, metrics_window=(0.0, 1.0))
+    sc = Scenario(duration=1.0, reference=path, metrics_window=(0.5, 1.0))
     run = run_arm(arm, controllers=("ftbceso",), scenario=sc, gains=PAPER_GAINS)
     summary = write_outputs(run, arm, tmp_path, figures=False)
-    worst, rms = ee_tracking_error(run["results"]["ftbceso"], arm, path)
+    worst, rms = ee_tracking_error(run["results"]["ftbceso"], arm, path, tuple(summary["window"]))
     assert summary["ee_error"] == {"ftbceso": {"max_m": worst, "rms_m": rms}}
+    whole, _ = ee_tracking_error(run["results"]["ftbceso"], arm, path)
+    assert summary["window"] == [0.5, 1.0] and worst < whole   # the initial error left out
     assert worst < 1e-3
     assert "ee_error" not in write_outputs(
         run_arm(arm, controllers=("bc",), scenario=Scenario(duration=0.2, metrics_window=(0.0, 0.2)),

@@ -386,7 +386,8 @@ def ee_path_reference(model, path: EndEffectorPath) -> PathSolution:
                         float(np.sqrt(np.mean(residuals ** 2))), float(angles.max()))
 
 
-def ee_tracking_error(result, model, path: EndEffectorPath) -> tuple[float, float]:
+def ee_tracking_error(result, model, path: EndEffectorPath,
+                      window: tuple[float, float] | None = None) -> tuple[float, float]:
     """(max, RMS) over a run of ‖p(q(t)) − p_d(t)‖ [m], the end-effector tracking error.
 
     Args:
@@ -394,12 +395,16 @@ def ee_tracking_error(result, model, path: EndEffectorPath) -> tuple[float, floa
             and ``q`` (T, nq)).
         model: the arm it ran (its ``ee_position``).
         path: the path it followed.
+        window: (t0, t1) [s], the samples counted (the metrics window, so that the scenario's
+            initial tracking error is not counted as tracking); None: the whole run.
 
     Only the finite samples count (a diverged run's up to its divergence); (nan, nan) if none.
     """
     t = np.asarray(result.t, dtype=float)
     q = np.asarray(result.q, dtype=float)
     finite = np.all(np.isfinite(q), axis=1)
+    if window is not None:
+        finite &= (t >= window[0]) & (t <= window[1])
     t, q = t[finite], q[finite]
     if t.size == 0:
         return math.nan, math.nan

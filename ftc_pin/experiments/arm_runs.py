@@ -105,7 +105,8 @@ def write_outputs(run: dict, robot, out_dir, *, plant=None, figures=True, extra=
         "controllers": {k: controller_summary(r, scenario) for k, r in results.items()},
     }
     if isinstance(scenario.reference, EndEffectorPath):
-        summary["ee_error"] = ee_error_summary(results, robot, scenario.reference)
+        summary["ee_error"] = ee_error_summary(results, robot, scenario.reference,
+                                               tuple(summary["window"]))
     if extra:
         summary.update(extra)
     names, _ = run_files(results, figures=figures)
@@ -145,14 +146,16 @@ def controller_summary(result, scenario: Scenario) -> dict:
     return entry
 
 
-def ee_error_summary(results: dict, robot, path: EndEffectorPath) -> dict:
+def ee_error_summary(results: dict, robot, path: EndEffectorPath, window) -> dict:
     """metrics.json's ``ee_error``: per controller ‖p(q(t)) − p_d(t)‖ max and RMS [m].
 
-    Over the run's finite samples (a diverged run up to its divergence); null when none.
+    Over the metrics ``window`` (t0, t1) [s], as ISE and IAE, so the scenario's initial
+    tracking error is not counted; the run's finite samples only (a diverged run up to its
+    divergence); null when none.
     """
     out = {}
     for kind, result in results.items():
-        worst, rms = ee_tracking_error(result, robot, path)
+        worst, rms = ee_tracking_error(result, robot, path, window)
         out[kind] = {"max_m": worst if math.isfinite(worst) else None,
                      "rms_m": rms if math.isfinite(rms) else None}
     return out
