@@ -21,6 +21,7 @@ _EXPORTS = {
     "BacksteppingGains": "ftc_pin.control.backstepping",
     "Controller": "ftc_pin.control.port",
     "DynamicsTerms": "ftc_pin.model.robot_model",
+    "EndEffectorPath": "ftc_pin.control.ee_path",
     "Funnel": "ftc_pin.control.funnel",
     "GainSet": "ftc_pin.control.gains",
     "HoldReference": "ftc_pin.control.waypoints",
@@ -72,6 +73,7 @@ if TYPE_CHECKING:   # for type checkers and IDEs: the same names, eagerly
     from ftc_pin.campaign.campaign import Campaign  # noqa: F401
     from ftc_pin.campaign.run import run_campaign  # noqa: F401
     from ftc_pin.control.backstepping import BacksteppingController, BacksteppingGains  # noqa: F401
+    from ftc_pin.control.ee_path import EndEffectorPath  # noqa: F401
     from ftc_pin.control.funnel import Funnel  # noqa: F401
     from ftc_pin.control.gains import GainSet  # noqa: F401
     from ftc_pin.control.observer import ObserverGains  # noqa: F401
