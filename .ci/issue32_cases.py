@@ -141,7 +141,8 @@ def _worked(name: str, ran: Ran, line: str | None, checks=(), codes=(0,)) -> Row
         if not good:
             problems.append(f"not {what}")
     if line is None:
-        line = ran.err[-1] if ran.err else (ran.out[-1] if ran.out else "(nothing printed)")
+        said = [ln for ln in ran.out if not ln.startswith("report: ")]   # the page's path says little
+        line = ran.err[-1] if ran.err else (said[-1] if said else "(nothing printed)")
     return Row(name, ran.command, str(ran.code), line, problems)
 
 
@@ -899,7 +900,7 @@ def _bom(d):
     (d / "bom.toml").write_bytes(b"\xef\xbb\xbfduration = 0.05\n")
     ran = _ftc(d, "simulate", "--urdf", "arm.urdf", "--scenario", "bom.toml", "--controller", "bc",
                "--engine", "python", "-q", "--out", "o")
-    return _worked("a scenario TOML with a UTF-8 byte-order mark", ran, ran.out[-1] if ran.out else None,
+    return _worked("a scenario TOML with a UTF-8 byte-order mark", ran, None,
                    [("no 'Invalid statement'", lambda: not any("Invalid statement" in ln for ln in ran.err)),
                     ("the file's duration used",
                      lambda: json.loads((d / "o" / "metrics.json").read_text())["duration"] == 0.05)])
