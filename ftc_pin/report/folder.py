@@ -17,7 +17,7 @@ from pathlib import Path
 from ftc_pin._outputs import unchanged_since_written
 from ftc_pin.campaign.table import read_table
 from ftc_pin.exceptions import ResultFileError
-from ftc_pin.provenance import PROVENANCE_FILE, read_provenance
+from ftc_pin.provenance import PROVENANCE_FILE, read_provenance, record_for
 
 #: the page's own file, in the folder it reports on
 REPORT_FILE = "report.html"
@@ -28,8 +28,8 @@ CAMPAIGN, SIMULATE = "campaign", "simulate"
 class Figure:
     """A PNG of the folder, inlined: its file name, ``data:`` URI and the command that made it.
 
-    The command is the newest provenance record's naming the file, so a figure an earlier run
-    left in the folder is shown as such.
+    The command is the provenance record's naming the file, so a figure an earlier run left
+    in the folder is shown as such.
     """
 
     name: str
@@ -88,21 +88,19 @@ def _json(path: Path) -> dict:
     return data
 
 
-def _figures(folder: Path, records: list[dict]) -> tuple[Figure, ...]:
+def _figures(folder: Path) -> tuple[Figure, ...]:
     out = []
     for png in sorted(folder.glob("*.png")):
         data = verified(png).read_bytes()
         out.append(Figure(png.name, "data:image/png;base64," + base64.b64encode(data).decode(),
-                          _command(records, (png.name,))))
+                          _command(png)))
     return tuple(out)
 
 
-def _command(records: list[dict], files: tuple[str, ...]) -> str:
-    """The command of the newest record naming one of ``files`` ("" without one)."""
-    for rec in reversed(records):
-        if any(f in rec.get("files", ()) for f in files):
-            return str(rec.get("command", ""))
-    return ""
+def _command(path: Path) -> str:
+    """The command of the record naming ``path`` (each file is in one record; "" in none)."""
+    rec = record_for(path)
+    return str(rec.get("command", "")) if rec else ""
 
 
 def read_folder(path) -> ResultFolder:
@@ -121,18 +119,18 @@ def read_folder(path) -> ResultFolder:
         league = _json(folder / "league.json") if (folder / "league.json").exists() else {}
         campaign = _json(folder / "campaign.json").get("campaign", {})
         rows = tuple(read_table(verified(folder / "runs.csv")))
-        command = str(league.get("command") or _command(records, ("runs.csv",)))
+        command = str(league.get("command") or _command(folder / "runs.csv"))
         title = str(league.get("title") or f"campaign: {len({r['sample'] for r in rows})} "
                                            f"samples × {', '.join(campaign.get('controllers', []))}")
         return ResultFolder(folder, CAMPAIGN, title, command,
-                            tuple(records), _figures(folder, records), league, rows,
+                            tuple(records), _figures(folder), league, rows,
                             campaign if isinstance(campaign, dict) else {}, {})
     if (folder / "metrics.json").is_file():
         metrics = _json(folder / "metrics.json")
         names = ", ".join(metrics.get("controllers", {}))
         title = f"{metrics.get('robot', folder.name)}: {names} for {metrics.get('duration')} s"
-        return ResultFolder(folder, SIMULATE, title, _command(records, ("metrics.json",)),
-                            tuple(records), _figures(folder, records), {}, (), {}, metrics)
+        return ResultFolder(folder, SIMULATE, title, _command(folder / "metrics.json"),
+                            tuple(records), _figures(folder), {}, (), {}, metrics)
     raise ResultFileError(f"{folder} holds neither runs.csv (a campaign) nor metrics.json (a "
                           f"simulate run); give the --out folder of one of those commands "
                           f"(its {PROVENANCE_FILE} names what wrote it).")
