@@ -36,8 +36,9 @@ def cmd_report(args) -> int:
     """Write DIR/report.html (or --out FILE); a page this command wrote is replaced with --force."""
     from ftc_pin._outputs import OutputFolder
     from ftc_pin.report import REPORT_FILE, write_report
+    from ftc_pin.report.folder import result_folder
 
-    target = Path(args.out) if args.out else Path(args.dir) / REPORT_FILE
+    target = Path(args.out) if args.out else result_folder(args.dir) / REPORT_FILE
     with OutputFolder(target.parent, command="report", names=(target.name,), force=args.force,
                       option="--out"):
         page = write_report(args.dir, out=target)

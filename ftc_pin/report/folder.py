@@ -103,16 +103,22 @@ def _command(path: Path) -> str:
     return str(rec.get("command", "")) if rec else ""
 
 
+def result_folder(path) -> Path:
+    """``path`` as a folder to report on (the input, checked before the page's output path)."""
+    folder = Path(path)
+    if not folder.is_dir():
+        raise ResultFileError(f"{folder} is not a folder; give the --out folder of an "
+                              "ftc-pin campaign or simulate.")
+    return folder
+
+
 def read_folder(path) -> ResultFolder:
     """The result folder at ``path`` (a campaign's ``--out`` or a simulate's ``--out``).
 
     Raises:
         ResultFileError: not a folder, neither kind, or a file in it not vouched for.
     """
-    folder = Path(path)
-    if not folder.is_dir():
-        raise ResultFileError(f"{folder} is not a folder; give the --out folder of an "
-                              "ftc-pin campaign or simulate.")
+    folder = result_folder(path)
     records = read_provenance(folder)
     if (folder / "runs.csv").is_file():
         # no league.json: the campaign ran one controller, or not FTBCESO (campaign/run.py)
