@@ -705,11 +705,10 @@ class PlainParams(NamedTuple):
     kp: np.ndarray
 
 
-def plain_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out):
+def plain_law(x, p, memory, out):
     """PD + gravity as plain Python: only the Python engine can call it."""
-    for i in range(e1.shape[0]):
-        out[0, i] = G[i] - p.kp[i] * e1[i] - 40.0 * (v[i] - xd_dot[i])
-        out[1, i] = e1[i]
+    for i in range(x.e.shape[0]):
+        out[0, i] = x.G[i] - p.kp[i] * x.e[i] - 40.0 * (x.v[i] - x.v_ref[i])
 
 
 class HalfParams(NamedTuple):
@@ -718,11 +717,9 @@ class HalfParams(NamedTuple):
     kp: np.ndarray
 
 
-def half_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out):
+def half_law(x, p, memory, out):
     """Writes joint1's command only: joint2's entry is left as the buffer held it."""
-    out[0, 0] = G[0] - p.kp[0] * e1[0]
-    for i in range(e1.shape[0]):
-        out[1, i] = e1[i]
+    out[0, 0] = x.G[0] - p.kp[0] * x.e[0]
 
 
 ftc_pin.register_kernel(PlainParams, plain_law)

@@ -20,6 +20,8 @@ _EXPORTS = {
     "BacksteppingController": "ftc_pin.control.backstepping",
     "BacksteppingGains": "ftc_pin.control.backstepping",
     "Controller": "ftc_pin.control.port",
+    "ControlInput": "ftc_pin.control.port",
+    "control_input": "ftc_pin.control.port",
     "DynamicsTerms": "ftc_pin.model.robot_model",
     "EndEffectorPath": "ftc_pin.control.ee_path",
     "Funnel": "ftc_pin.control.funnel",
@@ -32,6 +34,7 @@ _EXPORTS = {
     "Campaign": "ftc_pin.campaign.campaign",
     "run_campaign": "ftc_pin.campaign.run",
     "register_controller": "ftc_pin.control.registry",
+    "register_law": "ftc_pin.control.registry",
     "register_kernel": "ftc_pin.control.port",
     "build_controller": "ftc_pin.control.registry",
     "PAPER_GAINS": "ftc_pin.presets.paper",
@@ -77,7 +80,12 @@ if TYPE_CHECKING:   # for type checkers and IDEs: the same names, eagerly
     from ftc_pin.control.funnel import Funnel  # noqa: F401
     from ftc_pin.control.gains import GainSet  # noqa: F401
     from ftc_pin.control.observer import ObserverGains  # noqa: F401
-    from ftc_pin.control.port import Controller, register_kernel  # noqa: F401
+    from ftc_pin.control.port import (  # noqa: F401
+        ControlInput,
+        Controller,
+        control_input,
+        register_kernel,
+    )
     from ftc_pin.control.recorded import RecordedReference  # noqa: F401
     from ftc_pin.control.recovery import Recovery  # noqa: F401
     from ftc_pin.control.reference import SinusoidReference  # noqa: F401
@@ -85,6 +93,7 @@ if TYPE_CHECKING:   # for type checkers and IDEs: the same names, eagerly
         build_controller,
         controller_names,
         register_controller,
+        register_law,
     )
     from ftc_pin.control.waypoints import HoldReference, WaypointReference  # noqa: F401
     from ftc_pin.model.robot_model import DynamicsTerms, RobotModel, example_robot_names  # noqa: F401

@@ -14,6 +14,7 @@ from ftc_pin.control.baselines import ladrc, nftsm, sliding_mode, super_twisting
 from ftc_pin.control.baselines._common import baseline_controller
 from ftc_pin.control.baselines.computed_torque import ComputedTorqueGains
 from ftc_pin.control.baselines.tuning_rule import TuningRule, tune
+from ftc_pin.control.port import control_input
 from ftc_pin.control.recovery import Recovery
 from ftc_pin.control.reference import SinusoidReference
 from ftc_pin.control.registry import controller_entry, controller_names
@@ -92,12 +93,12 @@ def test_ladrc_eso_error_is_the_triple_pole_at_its_bandwidth():
     m, d, u_m, h, wo = 0.5, 3.0, 4.0, 1e-3, 60.0
     p = ladrc.LADRCGains(omega_c=10.0, omega_o=wo, b0=1.0 / m, limits=u_m).pack(1)
     state, out, u_prev = np.zeros((5, 1)), np.empty((2, 1)), np.zeros(1)
-    zero, M, C, mu = np.zeros(1), np.array([[m]]), np.zeros((1, 1)), np.ones((3, 1))
+    M, C, mu = np.array([[m]]), np.zeros((1, 1)), np.ones((3, 1))
     q, v, f = 0.3, 0.0, d / m
     errors, saturated = [], 0
     for k in range(450):
-        ladrc.ladrc_law(p, state, k * h, h, np.array([q]), np.array([v]), zero, zero, zero, M,
-                        C, zero, mu, u_prev, out)
+        ladrc.ladrc_law(control_input(1, t=k * h, dt=h, e=np.array([q]), v=np.array([v]),
+                                      M=M, C=C, mu=mu, u_prev=u_prev), p, state, out)
         errors.append(state[2, 0] - f)
         u_prev[0] = out[0, 0]                       # unclipped: the strict command stage
         u = min(max(out[0, 0], -u_m), u_m)          # what the joint gives
@@ -141,14 +142,15 @@ def _super_twisting_run(h, T=2.0, substeps=10):
     m, A, w = 0.5, 2.0, 5.0
     p = super_twisting.SuperTwistingGains.levant(10.0, A * w / m).pack(1)
     state, out = np.zeros((1, 1)), np.empty((2, 1))
-    zero, M, C, mu = np.zeros(1), np.array([[m]]), np.zeros((1, 1)), np.ones((3, 1))
+    M, C, mu = np.array([[m]]), np.zeros((1, 1)), np.ones((3, 1))
     q, v = 0.2, 0.0
     n = int(round(T / h))
     s = np.empty(n)
     hs = h / substeps
     for k in range(n):
-        super_twisting.super_twisting_law(p, state, k * h, h, np.array([q]), np.array([v]),
-                                          zero, zero, zero, M, C, zero, mu, zero, out)
+        super_twisting.super_twisting_law(
+            control_input(1, t=k * h, dt=h, e=np.array([q]), v=np.array([v]), M=M, C=C, mu=mu),
+            p, state, out)
         s[k], tau = out[1, 0], out[0, 0]
         for j in range(substeps):
             t = k * h + j * hs

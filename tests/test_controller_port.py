@@ -16,7 +16,7 @@ from ftc_pin.campaign import Campaign, read_table
 from ftc_pin.campaign.run import run_campaign
 from ftc_pin.campaign.source import RobotSource
 from ftc_pin.control.observer import ObserverGains
-from ftc_pin.control.port import Controller, apply_law, register_kernel
+from ftc_pin.control.port import Controller, apply_law, control_input, register_kernel
 from ftc_pin.control.registry import controller_names, parse_controllers, register_controller
 from ftc_pin.exceptions import InvalidParameter, InvalidType, SimulationDiverged
 from ftc_pin.sim.stepper import ControllerStepper
@@ -55,9 +55,9 @@ def test_toy_law_state_advances_in_place(two_link_urdf_model):
     controller = PAPER_GAINS.controller("toy_pd", two_link)
     state = controller.initial_law_state(np.zeros(2), np.zeros(2))
     terms = two_link.dynamics_terms(np.zeros(2), np.zeros(2))
+    x = control_input(2, dt=0.25, M=terms.mass_matrix, C=terms.coriolis_matrix, G=terms.gravity)
     for _ in range(3):
-        controller.evaluate(0.0, 0.25, np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2),
-                            np.zeros(2), terms, np.ones((3, 2)), np.zeros(2), state)
+        controller.evaluate(x, state)
     np.testing.assert_array_equal(state, np.full((1, 2), 0.75))
 
 
@@ -84,11 +84,10 @@ class PlainParams(NamedTuple):
     kp: np.ndarray
 
 
-def plain_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out):
+def plain_law(x, p, memory, out):
     """PD + gravity as plain Python (no njit): only the Python engine can call it."""
-    for i in range(e1.shape[0]):
-        out[0, i] = G[i] - p.kp[i] * e1[i] - 40.0 * (v[i] - xd_dot[i])
-        out[1, i] = e1[i]
+    for i in range(x.e.shape[0]):
+        out[0, i] = x.G[i] - p.kp[i] * x.e[i] - 40.0 * (x.v[i] - x.v_ref[i])
 
 
 class HalfParams(NamedTuple):
@@ -96,11 +95,9 @@ class HalfParams(NamedTuple):
 
 
 @njit(cache=True)
-def half_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out):
+def half_law(x, p, memory, out):
     """Writes the first joint's command only: the second is left as the buffer held it."""
-    out[0, 0] = G[0] - p.kp[0] * e1[0]
-    for i in range(e1.shape[0]):
-        out[1, i] = e1[i]
+    out[0, 0] = x.G[0] - p.kp[0] * x.e[0]
 
 
 register_kernel(PlainParams, plain_law)
@@ -143,18 +140,15 @@ def test_a_command_entry_the_kernel_leaves_unwritten_stops_the_run(two_link_urdf
         simulate(controller, paper_scenario(duration=0.05), engine="python")
 
     @njit
-    def compiled_call(p, out):         # the compiled engine's path: apply_law's overload
-        z = np.zeros(2)
-        m = np.eye(2)
-        apply_law(p, np.zeros((1, 2)), 0.0, 0.001, z, z, z, z, z, m, m, z, np.ones((3, 2)), z,
-                  out)
+    def compiled_call(p, x, out):      # the compiled engine's path: apply_law's overload
+        apply_law(p, x, np.zeros((1, 2)), out)
 
+    x = control_input(2, dt=0.001)
     out = np.zeros((2, 2))
-    compiled_call(controller.law_params, out)
+    compiled_call(controller.law_params, x, out)
     assert out[0, 0] == 0.0 and np.isnan(out[0, 1]) and out[1].tolist() == [0.0, 0.0]
     out = np.zeros((2, 2))
-    apply_law(controller.law_params, np.zeros((1, 2)), 0.0, 0.001, *[np.zeros(2)] * 5,
-              np.eye(2), np.eye(2), np.zeros(2), np.ones((3, 2)), np.zeros(2), out)
+    apply_law(controller.law_params, x, np.zeros((1, 2)), out)
     assert out[0, 0] == 0.0 and np.isnan(out[0, 1])
 
 

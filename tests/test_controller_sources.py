@@ -31,9 +31,9 @@ LAW = textwrap.dedent('''
     class {cls}(NamedTuple):
         kp: np.ndarray
 
-    def law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out):
-        out[0] = G - p.kp * e1 - 40.0 * (v - xd_dot)
-        out[1] = e1
+    def law(x, p, memory, out):
+        out[0] = x.G - p.kp * x.e - 40.0 * (x.v - x.v_ref)
+        out[1] = x.e
 
     def build(model, gains, recovery):
         return Controller(model, name="{name}", params={cls}(np.full(model.nv, 400.0)),

@@ -46,27 +46,27 @@ def _pd(p, e1, v, xd_dot, G, out):
     out[1] = e1
 
 
-def raising_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out):
-    if t >= FAIL_AT:
+def raising_law(x, p, memory, out):
+    if x.t >= FAIL_AT:
         raise KeyError("gain table")
-    _pd(p, e1, v, xd_dot, G, out)
+    _pd(p, x.e, x.v, x.v_ref, x.G, out)
 
 
-def shape_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out):
-    _pd(p, e1, v, xd_dot, G, out)
-    if t >= FAIL_AT:
-        out[0] = np.zeros(e1.shape[0] + 3)
+def shape_law(x, p, memory, out):
+    _pd(p, x.e, x.v, x.v_ref, x.G, out)
+    if x.t >= FAIL_AT:
+        out[0] = np.zeros(x.e.shape[0] + 3)
 
 
-def nan_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out):
-    _pd(p, e1, v, xd_dot, G, out)
-    if t >= FAIL_AT:
+def nan_law(x, p, memory, out):
+    _pd(p, x.e, x.v, x.v_ref, x.G, out)
+    if x.t >= FAIL_AT:
         out[0, 1] = np.nan
 
 
-def slow_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out):
-    _pd(p, e1, v, xd_dot, G, out)
-    if t >= FAIL_AT:
+def slow_law(x, p, memory, out):
+    _pd(p, x.e, x.v, x.v_ref, x.G, out)
+    if x.t >= FAIL_AT:
         time.sleep(0.06)
 
 
@@ -129,11 +129,11 @@ from ftc_pin import Controller, ObserverGains, register_controller, register_ker
 class BrokenParams(NamedTuple):
     kp: np.ndarray
 
-def law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out):
-    if t >= 0.05:
+def law(x, p, memory, out):
+    if x.t >= 0.05:
         raise RuntimeError("my law broke")
-    out[0] = G - p.kp * e1
-    out[1] = e1
+    out[0] = x.G - p.kp * x.e
+    out[1] = x.e
 
 def build(model, gains, recovery):
     return Controller(model, name="broken", params=BrokenParams(np.full(model.nv, 400.0)),
@@ -187,13 +187,11 @@ class CompiledRaisingParams(NamedTuple):
 
 
 @njit(cache=True)
-def compiled_raising_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev,
-                         out):
-    if t >= FAIL_AT:
+def compiled_raising_law(x, p, memory, out):
+    if x.t >= FAIL_AT:
         raise ValueError("compiled law broke")
-    for i in range(e1.shape[0]):
-        out[0, i] = G[i] - p.kp[i] * e1[i] - 40.0 * (v[i] - xd_dot[i])
-        out[1, i] = e1[i]
+    for i in range(x.e.shape[0]):
+        out[0, i] = x.G[i] - p.kp[i] * x.e[i] - 40.0 * (x.v[i] - x.v_ref[i])
 
 
 register_kernel(CompiledRaisingParams, compiled_raising_law)

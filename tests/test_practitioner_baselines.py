@@ -15,6 +15,7 @@ from ftc_pin import PAPER_GAINS, paper_scenario, simulate
 from ftc_pin.control.baselines import pid, sliding_mode
 from ftc_pin.control.baselines._common import baseline_controller
 from ftc_pin.control.baselines.tuning_rule import tune
+from ftc_pin.control.port import control_input
 from ftc_pin.control.reference import SinusoidReference
 from ftc_pin.control.registry import controller_entry, tuning_space
 from ftc_pin.plant.actuators import BiasFault, Saturation
@@ -121,7 +122,7 @@ def test_conditional_integration_freezes_the_integral_only_while_it_winds_up():
     integral stops exactly when integrating would push u further out (u·e < 0) and runs when
     it pulls u back (u·e > 0); without anti-windup it always runs (z = k h e)."""
     h, n, u_m = 1e-3, 200, 10.0
-    zero, M, C, mu = np.zeros(1), np.array([[1.0]]), np.zeros((1, 1)), np.ones((3, 1))
+    M, C, mu = np.array([[1.0]]), np.zeros((1, 1)), np.ones((3, 1))
     gains = pid.PIDGains(kp=100.0, kd=20.0, ki=1000.0, limits=u_m)
 
     def run(anti_windup, e, v, a_ref):
@@ -129,8 +130,9 @@ def test_conditional_integration_freezes_the_integral_only_while_it_winds_up():
         state, out = np.zeros((1, 1)), np.empty((2, 1))
         us = []
         for k in range(n):
-            pid.ctc_pid_law(p, state, k * h, h, np.array([e]), np.array([v]), zero,
-                            np.array([a_ref]), zero, M, C, zero, mu, zero, out)
+            x = control_input(1, t=k * h, dt=h, e=np.array([e]), v=np.array([v]),
+                              a_ref=np.array([a_ref]), M=M, C=C, mu=mu)
+            pid.ctc_pid_law(x, p, state, out)
             us.append(out[0, 0])
         return state[0, 0], np.array(us)
 

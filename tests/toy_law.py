@@ -23,11 +23,10 @@ class ToyPDParams(NamedTuple):
 
 
 @njit(cache=True)
-def toy_pd_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out):
-    for i in range(e1.shape[0]):
-        out[0, i] = G[i] - p.kp[i] * e1[i] - p.kd[i] * (v[i] - xd_dot[i])
-        out[1, i] = e1[i]
-    state[0] += dt          # the law's memory advances in place (tested: it is the elapsed time)
+def toy_pd_law(x, p, memory, out):
+    for i in range(x.e.shape[0]):
+        out[0, i] = x.G[i] - p.kp[i] * x.e[i] - p.kd[i] * (x.v[i] - x.v_ref[i])
+    memory[0] += x.dt          # the law's memory advances in place (tested: it is the elapsed time)
 
 
 register_kernel(ToyPDParams, toy_pd_law)

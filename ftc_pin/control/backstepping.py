@@ -45,7 +45,7 @@ from ftc_pin.control.funnel import Funnel
 from ftc_pin.control.gains import GainSet
 from ftc_pin.control.implicit_fractional import implicit_fractional_terms
 from ftc_pin.control.observer import ObserverGains
-from ftc_pin.control.port import LAW_U, LAW_Z, Controller, register_kernel
+from ftc_pin.control.port import LAW_U, LAW_Z, ControlInput, Controller, register_kernel
 from ftc_pin.control.recovery import DEFAULT_RECOVERY, Recovery
 from ftc_pin.control.reference import ReferenceSample
 from ftc_pin.control.registry import register_controller
@@ -232,15 +232,16 @@ class BacksteppingController(Controller):
         e1 = self.tracking_error(q, reference_position)
         if mu_terms is None:
             mu_terms = np.repeat(np.array(self.funnel.mu_derivatives(t))[:, None], m.nv, axis=1)
-        u, z, H, alpha1, alpha1_dot, e2, inside = backstepping_terms(
-            e1, v, reference.velocity, reference.acceleration, x3_hat,
-            terms.mass_matrix, terms.coriolis_matrix, terms.gravity, mu_terms, self.law_params,
-            float(dt))
+        s1, s2 = self.law_params.s1, self.law_params.s2
+        x = ControlInput(float(t), float(dt), 0, q, v, e1, reference_position, reference.velocity,
+                         reference.acceleration, terms.mass_matrix, terms.coriolis_matrix,
+                         terms.gravity, x3_hat, mu_terms, s1, s2, np.zeros(m.nv))
+        u, z, H, alpha1, alpha1_dot, e2, inside = backstepping_terms(x, self.law_params)
         return ControlSample(u, e1, z, H, alpha1, alpha1_dot, e2, inside)
 
 
 @njit(cache=True)
-def backstepping_terms(e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu_terms, p, dt):
+def backstepping_terms(x, p):
     """The backstepping core, joint by joint (all joint-wise terms are diagonal).
 
     Implements (24), (29), (32) with Ψ expanded, the analytic α̇1 (module
@@ -251,22 +252,16 @@ def backstepping_terms(e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu_terms, p, dt)
     ė_c = (μ̇/μ) e_c (the clip point is a fixed fraction of the moving width).
 
     Args:
-        e1: tracking error x1 ⊖ xd, shape (nv,) [rad].
-        v: joint velocity x2, shape (nv,) [rad/s].
-        xd_dot: reference velocity ẋd, shape (nv,) [rad/s].
-        xd_ddot: reference acceleration ẍd, shape (nv,) [rad/s²].
-        x3_hat: the ESO's x̂3, shape (nv,) [rad/s²].
-        M: mass matrix, shape (nv, nv).
-        C: Coriolis matrix, shape (nv, nv).
-        G: gravity torque, shape (nv,) [N·m].
-        mu_terms: rows μ, μ̇, μ̈ per joint at t, shape (3, nv) (the run-time funnel,
-            :func:`~ftc_pin.control.funnel.funnel_mu`).
+        x: the step's :class:`~ftc_pin.control.port.ControlInput` (its e, v, v_ref, a_ref,
+            x3_hat, M, C, G, the run-time funnel's μ, μ̇, μ̈ (:func:`~ftc_pin.control.funnel.
+            funnel_mu`) and dt, the implicit fractional term's step).
         p: :class:`BacksteppingParams`.
-        dt: the control period h [s] (the implicit fractional term's step; unused otherwise).
 
     Returns:
         (u, z, H, α1, α̇1, e2, inside).
     """
+    e1, v, xd_dot, xd_ddot, x3_hat = x.e, x.v, x.v_ref, x.a_ref, x.x3_hat
+    M, C, G, mu_terms, dt = x.M, x.C, x.G, x.mu, x.dt
     s1, s2 = p.s1, p.s2
     k10, k20, k11, k21, z_weight = p.k10, p.k20, p.k11, p.k21, p.z_weight
     exit_margin, beta, eps = p.exit_margin, p.beta, p.eps
@@ -342,13 +337,13 @@ def backstepping_terms(e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu_terms, p, dt)
 
 
 @njit(cache=True)
-def backstepping_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out):
-    """BC / BCESO / FTBCESO in the law signature of :mod:`ftc_pin.control.port`.
+def backstepping_law(x, p, memory, out):
+    """BC / BCESO / FTBCESO, a law of :mod:`ftc_pin.control.port` (``law(x, p, memory, out)``).
 
     Writes u (33)/(45)/(54)/(55) to out[0] and e_z (24) to out[1]; no memory of its own (the
     ESO is integrated with the plant by the simulator).
     """
-    u, z, _, _, _, _, _ = backstepping_terms(e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, p, dt)
+    u, z, _, _, _, _, _ = backstepping_terms(x, p)
     out[LAW_U] = u
     out[LAW_Z] = z
 

@@ -1,50 +1,40 @@
 r"""The controller port: what every control law gives the simulator, the step API and the campaigns.
 
-A control law is **one module** holding
-
-1. a frozen parameter dataclass (the user's view: gains with units, validated),
-2. a :class:`typing.NamedTuple` of arrays and scalars its kernel reads *by field name*
-   (the packed view, built once per controller),
-3. a compiled kernel with the one law signature below, registered for that NamedTuple class
-   with :func:`register_kernel`,
-4. a builder registered under a name (``"ftbceso"``, ``"ctc"``, …) with
-   :func:`ftc_pin.control.registry.register_controller`.
+A control law is a function of a named input (:class:`ControlInput`), its own parameters (a
+NamedTuple) and its memory, writing the torque (below). A law of your own is that function, its
+parameters and one :func:`~ftc_pin.control.registry.register_law` call; a law that needs more
+(parameters derived from the arm's model, a starting memory, a subclass with extra methods)
+registers its kernel for its parameter class with :func:`register_kernel` and a builder with
+:func:`~ftc_pin.control.registry.register_controller`, as the built-in laws do.
 
 Both engines call :func:`apply_law`; in the compiled loop it is resolved at compile time from
 the *type* of the parameter NamedTuple (a numba ``@overload``), so the loop is compiled once per
-law, cached on disk like every other kernel, and never reads a parameter by position.
+law, cached on disk like every other kernel, and never reads a parameter or an input by position.
+A law that numba can compile (``@njit``) runs in the compiled engine; any other runs in the
+Python engine (``engine="auto"`` picks it), in campaigns, the survey and the step API alike.
 
-**The law signature** (every argument's shape, per control step k at t_k; nv joints):
+**The law** — the one concept a controller is written in, plain Python or compiled with numba:
 
-``law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out)``
+``law(x, p, memory, out)``
 
 =========  ================  ======================================================================
 argument   shape             meaning
 =========  ================  ======================================================================
-p          NamedTuple        the law's packed parameters (its own fields)
-state      (rows, nv)        the law's own memory (an observer, an integral), updated in place;
+x          ControlInput      what the controller knows at step k (:class:`ControlInput`, by name)
+p          NamedTuple        the law's own parameters (its fields; a frozen dataclass also serves
+                             a plain-Python law)
+memory     (rows, nv)        the law's own memory (an observer, an integral), updated in place;
                              rows = :attr:`Controller.state_rows` (≥ 1), zeros at t = 0 unless
                              :meth:`Controller.initial_law_state` says otherwise
-t, dt      scalars [s]       time of the step and the control period
-e1         (nv,) [rad]       tracking error q ⊖ q_d (20)
-v          (nv,) [rad/s]     measured velocity x2
-xd_dot     (nv,) [rad/s]     reference velocity ẋd
-xd_ddot    (nv,) [rad/s²]    reference acceleration ẍd
-x3_hat     (nv,) [rad/s²]    the monitor ESO's x̂3 (19) (every controller has one; laws that do not
-                             compensate with it ignore it)
-M, C, G    (nv,nv),(nv,nv),  the controller model's M(q), C(q, v), G(q) (11)
-           (nv,)
-mu         (3, nv)           μ, μ̇, μ̈ of the run-time funnel per joint (21) (prescribed-performance
-                             laws use it; the others ignore it)
-u_prev     (nv,) [N·m]       the command sent at the previous step through the known saturation
-                             sat(u) (13) — the scenario's limits u_m, whether or not the command
-                             stage saturated it (zeros at k = 0): what an observer of the law may
-                             be driven by (anti-windup)
 out        (2, nv)           written by the law: row 0 the command u_law [N·m]; row 1 the law's
                              own error coordinate for the record (e_z (24) for backstepping, s for
-                             sliding mode; e1 where the law has none). NaN on entry: a command
-                             entry left unwritten stops the run (a non-finite command)
+                             sliding mode), x.e unless the law writes it. Row 0 is NaN on entry:
+                             an entry left unwritten stops the run (a non-finite command)
 =========  ================  ======================================================================
+
+:func:`~ftc_pin.control.registry.register_law` registers a law under a name in one call (its
+parameters, its memory's rows; funnel, ESO and tuning space optional). The built-in laws are
+written the same way (:mod:`ftc_pin.control.backstepping`, :mod:`ftc_pin.control.baselines`).
 
 The command stage (:func:`command`: sat(u_law) with the known limits, or u_law in strict mode),
 the actuators, friction, the end-effector force and the plant are the simulator's, identical for
@@ -80,6 +70,77 @@ logger = logging.getLogger(__name__)
 #: the rows of a law's ``out`` (2, nv): the command u_law, the law's own error coordinate
 LAW_U, LAW_Z = 0, 1
 
+
+class ControlInput(NamedTuple):
+    """What a controller knows at step k, by name (the first argument of every law).
+
+    Attributes:
+        t: time of the step t_k [s].
+        dt: the control period [s] (the command is held over it).
+        k: the step's index (t = k·dt in a run).
+        q: measured configuration x1, shape (nq,).
+        v: measured velocity x2, shape (nv,) [rad/s].
+        e: tracking error e1 = q ⊖ q_d (20), shape (nv,) [rad].
+        q_ref: the reference configuration q_d, shape (nq,).
+        v_ref: the reference velocity ẋd, shape (nv,) [rad/s].
+        a_ref: the reference acceleration ẍd, shape (nv,) [rad/s²].
+        M: the controller model's mass matrix M(q), shape (nv, nv) (11).
+        C: its Coriolis matrix C(q, v), shape (nv, nv).
+        G: its gravity torque G(q), shape (nv,) [N·m].
+        x3_hat: the ESO's estimate x̂3 (19) of the lumped disturbance, shape (nv,) [rad/s²]
+            (every controller has an ESO beside it; a law that does not compensate ignores it).
+        mu: μ, μ̇, μ̈ of the run-time funnel per joint (21), shape (3, nv).
+        s1: σ1 of the funnel (20), shape (nv,): its lower bound is −σ1 μ.
+        s2: σ2 of the funnel, shape (nv,): its upper bound is σ2 μ.
+        u_prev: the command sent at the previous step through the known saturation sat(u) (13)
+            — the scenario's limits u_m, whether or not the command stage saturated it (zeros
+            at k = 0): what an observer of the law may be driven by (anti-windup), [N·m].
+    """
+
+    t: float
+    dt: float
+    k: int
+    q: np.ndarray
+    v: np.ndarray
+    e: np.ndarray
+    q_ref: np.ndarray
+    v_ref: np.ndarray
+    a_ref: np.ndarray
+    M: np.ndarray
+    C: np.ndarray
+    G: np.ndarray
+    x3_hat: np.ndarray
+    mu: np.ndarray
+    s1: np.ndarray
+    s2: np.ndarray
+    u_prev: np.ndarray
+
+
+def control_input(nv: int, nq: int | None = None, **fields) -> ControlInput:
+    """A :class:`ControlInput` for nv joints, every field at rest except those given.
+
+    For calling a law by itself (a test, a notebook): t = dt = 0, k = 0, zero vectors, M the
+    identity, C zero, μ = 1 (μ̇ = μ̈ = 0), σ1 = σ2 = 1; nq defaults to nv.
+
+    Raises:
+        InvalidParameter: a field name that :class:`ControlInput` has not.
+    """
+    nq = nv if nq is None else int(nq)
+    unknown = sorted(set(fields) - set(ControlInput._fields))
+    if unknown:
+        raise InvalidParameter(f"ControlInput has no field {', '.join(unknown)}; its fields: "
+                               + ", ".join(ControlInput._fields) + ".")
+    mu = np.zeros((3, nv))
+    mu[0] = 1.0
+    rest: dict[str, Any] = dict(t=0.0, dt=0.0, k=0, q=np.zeros(nq), v=np.zeros(nv),
+                                e=np.zeros(nv), q_ref=np.zeros(nq), v_ref=np.zeros(nv), a_ref=np.zeros(nv),
+                                M=np.eye(nv), C=np.zeros((nv, nv)), G=np.zeros(nv),
+                                x3_hat=np.zeros(nv), mu=mu, s1=np.ones(nv), s2=np.ones(nv),
+                                u_prev=np.zeros(nv))
+    rest.update(fields)
+    return ControlInput(**rest)
+
+
 #: the wall time one call of a plain-Python law may take [s] (its first call excepted): beyond
 #: it the run stops with :class:`~ftc_pin.exceptions.ControllerFailed` (a 30 s run at 1 kHz at
 #: 1 s a step would take eight hours)
@@ -90,19 +151,21 @@ _KERNELS: dict[type, Callable] = {}
 
 
 def register_kernel(params_type: type, kernel) -> None:
-    """Make ``kernel`` (a numba ``njit`` function with the law signature) the law of ``params_type``.
+    """Make ``kernel`` (a function with the law signature) the law of ``params_type``.
 
     Args:
-        params_type: the law's parameter :class:`typing.NamedTuple` class (one class per law).
-        kernel: the compiled law.
+        params_type: the law's parameter class (one class per law): a :class:`typing.NamedTuple`
+            (any law), or a frozen dataclass (a plain-Python law).
+        kernel: the law ``law(x, p, memory, out)``: compiled with numba's ``njit`` (it then runs
+            in the compiled engine) or a plain Python function (the Python engine).
 
     Raises:
         InvalidType: ``params_type`` is not a NamedTuple class, or ``kernel`` is not callable.
         InvalidParameter: another kernel is registered for it already.
     """
-    if not (isinstance(params_type, type) and issubclass(params_type, tuple)
-            and hasattr(params_type, "_fields")):
-        raise InvalidType(f"a law's parameters must be a NamedTuple class, got {params_type!r}.")
+    if not isinstance(params_type, type) or params_type in (tuple, dict, list, float, int):
+        raise InvalidType(f"a law's parameters must be a NamedTuple class (or, for a plain-Python "
+                          f"law, a frozen dataclass), got {params_type!r}.")
     if not callable(kernel):
         raise InvalidType(f"a law's kernel must be a function with the law signature (compiled "
                           f"with njit), got {kernel!r}.")
@@ -126,7 +189,12 @@ def kernel_for(params) -> Callable:
 def is_compiled(params_type: type) -> bool:
     """True when the kernel of ``params_type`` is a numba dispatcher (the compiled engine's kind)."""
     kernel = kernel_for(params_type)
-    return bool(getattr(numba_config, "DISABLE_JIT", False) or isinstance(kernel, Dispatcher))
+    return _is_named_tuple(params_type) and bool(getattr(numba_config, "DISABLE_JIT", False)
+                                                 or isinstance(kernel, Dispatcher))
+
+
+def _is_named_tuple(cls: type) -> bool:
+    return issubclass(cls, tuple) and hasattr(cls, "_fields")
 
 
 def compiled_kernel(params_type: type) -> Callable:
@@ -137,6 +205,11 @@ def compiled_kernel(params_type: type) -> Callable:
             compiled with numba's ``njit``), which the compiled engine cannot call.
     """
     kernel = kernel_for(params_type)
+    if not _is_named_tuple(params_type):
+        raise InvalidParameter(f"the law parameters {params_type.__qualname__} are not a "
+                               "NamedTuple, which the compiled engine cannot read: make them a "
+                               "typing.NamedTuple (and the law njit), or run with "
+                               "engine='python'.")
     if not is_compiled(params_type):
         name = getattr(kernel, "__qualname__", repr(kernel))
         raise InvalidParameter(f"the law kernel {name} of {params_type.__qualname__} is a plain "
@@ -146,32 +219,34 @@ def compiled_kernel(params_type: type) -> Callable:
     return kernel
 
 
-def apply_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out):
-    """Run the law of ``p`` (see the module docstring); the Python engine's path.
+def apply_law(p, x, memory, out):
+    """Run the law of ``p`` on the input ``x`` (see the module docstring); the Python engine's path.
 
-    ``out`` is filled with NaN first (in both engines): an entry the kernel leaves unwritten
-    is NaN, which the run's check of the command stops, never a stale or uninitialised value.
+    ``out[LAW_U]`` is filled with NaN first and ``out[LAW_Z]`` with ``x.e`` (in both engines):
+    a command entry the kernel leaves unwritten is NaN, which the run's check of the command
+    stops, never a stale or uninitialised value.
 
     Raises:
         ControllerFailed: the kernel raised (a wrong shape written into ``out`` included), or
             a plain-Python kernel took longer than :data:`LAW_STEP_LIMIT` for one step.
     """
-    out.fill(np.nan)
+    out[LAW_U].fill(np.nan)
+    out[LAW_Z] = x.e
     kernel = kernel_for(p)
     timed = not isinstance(kernel, Dispatcher)      # a compiled law is not timed
     start = time.perf_counter() if timed else 0.0
     try:
-        kernel(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out)
+        kernel(x, p, memory, out)
     except FtcPinError:
         raise
     except Exception as exc:  # noqa: BLE001 - the user's law: its error, named, in one line
-        raise ControllerFailed(law_where(kernel, exc), t, "raised " + one_line(exc)) from exc
-    if not timed or t <= 0.0:
+        raise ControllerFailed(law_where(kernel, exc), x.t, "raised " + one_line(exc)) from exc
+    if not timed or x.t <= 0.0:
         return
     took = time.perf_counter() - start
     if took > LAW_STEP_LIMIT:
-        raise ControllerFailed(law_where(kernel, None), t, f"took {took:.3g} s for one step (the "
-                               f"limit of a plain-Python law is {LAW_STEP_LIMIT:g} s)")
+        raise ControllerFailed(law_where(kernel, None), x.t, f"took {took:.3g} s for one step "
+                               f"(the limit of a plain-Python law is {LAW_STEP_LIMIT:g} s)")
 
 
 def law_where(kernel, exc: BaseException | None) -> str:
@@ -190,16 +265,16 @@ def law_where(kernel, exc: BaseException | None) -> str:
 
 
 @overload(apply_law)
-def _apply_law_compiled(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev,
-                        out):
+def _apply_law_compiled(p, x, memory, out):
     """The compiled loop's path: the kernel is chosen from the NamedTuple's type at compile time."""
     kernel = _KERNELS.get(getattr(p, "instance_class", None))
     if kernel is None:
         return None
 
-    def impl(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out):
-        out.fill(np.nan)           # as apply_law: an entry left unwritten is NaN
-        kernel(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out)
+    def impl(p, x, memory, out):
+        out[LAW_U].fill(np.nan)        # as apply_law: an entry left unwritten is NaN
+        out[LAW_Z] = x.e
+        kernel(x, p, memory, out)
 
     return impl
 
@@ -284,15 +359,10 @@ class Controller:
         m = self.model
         return q - reference_position if m.is_euclidean else m.difference(reference_position, q)
 
-    def evaluate(self, t: float, dt: float, e1, v, xd_dot, xd_ddot, x3_hat, terms, mu,
-                 u_prev, state) -> LawOutput:
-        """Evaluate the law once (the port's signature; ``terms``: M, C, G of the model at (q, v)).
-
-        ``state`` (state_rows, nv) is advanced in place.
-        """
+    def evaluate(self, x: ControlInput, memory: np.ndarray) -> LawOutput:
+        """Evaluate the law once on ``x``; ``memory`` (state_rows, nv) is advanced in place."""
         out = np.empty((2, self.model.nv))
-        apply_law(self.law_params, state, float(t), float(dt), e1, v, xd_dot, xd_ddot, x3_hat,
-                  terms.mass_matrix, terms.coriolis_matrix, terms.gravity, mu, u_prev, out)
+        apply_law(self.law_params, x, memory, out)
         return LawOutput(out[LAW_U].copy(), out[LAW_Z].copy())
 
     def __repr__(self) -> str:

@@ -1,8 +1,10 @@
 """The controller registry: a name (``"ftbceso"``, ``"ctc"``, …) → the builder of that controller.
 
 Every place that lets a user pick a controller — ``simulate --controller``, campaigns, ``tune``,
-the survey — takes its list from here (:func:`controller_names`), so adding a law is one module
-(:mod:`ftc_pin.control.port` says what it holds) plus one :func:`register_controller` call.
+the survey — takes its list from here (:func:`controller_names`), so adding a law is a function
+``law(x, p, memory, out)`` (:mod:`ftc_pin.control.port`) plus one :func:`register_law` call
+(:func:`register_kernel <ftc_pin.control.port.register_kernel>` and
+:func:`register_controller`, which it composes, serve a law whose controller needs more).
 
 A builder takes ``(model, gains, recovery)``: the controller's nominal model, the arm's
 :class:`~ftc_pin.control.gains.GainSet` (the backstepping gains, the funnel every controller is
@@ -95,13 +97,103 @@ def register_controller(name: str, build: Callable, *, summary: str, reference: 
     if getattr(build, "__module__", None) not in BUILTIN_LAWS:
         _load_builtins()
     old = _ENTRIES.get(key)
-    if old is not None and old.build is not build:
+    if old is not None and old.build is not build and not _same_law(old.build, build):
         raise InvalidParameter(f"controller '{key}' is registered already ({old.summary}); "
                                "register yours under another name.")
     module = getattr(build, "__module__", "") or ""
     _ENTRIES[key] = ControllerEntry(key, build, summary, reference, family,
                                     sources.reference_of(module), tuning_space,
                                     sources.origin_of(module, module in BUILTIN_LAWS))
+
+
+def register_law(name: str, law: Callable, params: Any, *, summary: str, reference: str = "",
+                 family: str = "user", memory: int = 1, funnel: Any = None, observer: Any = None,
+                 tuning_space: Any = None) -> None:
+    """Register a control law under ``name``: the one call a law of your own needs.
+
+    Args:
+        name: the controller's name (a lower-case identifier, not a built-in's).
+        law: ``law(x, p, memory, out)`` (:mod:`ftc_pin.control.port`): ``x`` the step's
+            :class:`~ftc_pin.control.port.ControlInput`, ``p`` the parameters, ``memory`` its
+            (rows, nv) memory, ``out[0]`` the torque it writes. Plain Python runs everywhere
+            (the Python engine); compiled with numba's ``njit`` it runs in the compiled engine.
+        params: the law's own parameters — a NamedTuple (or, for a plain-Python law, a frozen
+            dataclass) of scalars and per-joint arrays — or a function ``(model, gains) -> one``
+            when they depend on the arm (``model`` the nominal model, ``gains`` its GainSet).
+        summary: one line for ``ftc-pin controllers`` and help texts.
+        reference: where the law comes from (a citation, a URL).
+        family: its group in tables (default "user").
+        memory: rows of the law's memory (zeros at t = 0).
+        funnel: the :class:`~ftc_pin.control.funnel.Funnel` its runs are measured against;
+            default the arm's GainSet's.
+        observer: the :class:`~ftc_pin.control.observer.ObserverGains` of the ESO beside it;
+            default the GainSet's bandwidth.
+        tuning_space: what ``ftc-pin tune`` may move (a
+            :class:`~ftc_pin.control.tuning_space.TuningSpace`); default: not tunable.
+
+    Raises:
+        InvalidType: ``law`` is not callable, or ``params`` is a class (give an instance).
+        InvalidParameter: the name is taken or not an identifier, ``memory`` < 1.
+    """
+    from ftc_pin.control.observer import ObserverGains
+    from ftc_pin.control.port import Controller, register_kernel
+    from ftc_pin.exceptions import InvalidType
+
+    if not callable(law):
+        raise InvalidType(f"register_law('{name}', law, ...): law must be a function "
+                          f"law(x, p, memory, out), got {type(law).__name__}.")
+    if isinstance(params, type):
+        raise InvalidType(f"register_law('{name}', ...): params must be an instance of "
+                          f"{params.__name__} (or a function (model, gains) -> one), not the "
+                          "class itself.")
+    derived = callable(params) and not isinstance(params, tuple)
+    rows = int(memory)
+    if rows < 1:
+        raise InvalidParameter(f"register_law('{name}', ...): memory must be >= 1 rows, got "
+                               f"{memory!r}.")
+    if not derived:
+        register_kernel(type(params), law)
+
+    def build(model, gains, recovery):
+        p = params(model, gains) if derived else params
+        if derived:
+            register_kernel(type(p), law)
+        return Controller(model, name=name, params=p,
+                          funnel=gains.funnel if funnel is None else funnel,
+                          observer_gains=(ObserverGains(gains.eso_bandwidth) if observer is None
+                                          else observer),
+                          recovery=recovery, state_rows=rows, settings=_settings(p))
+
+    build.__module__ = getattr(law, "__module__", None) or __name__
+    build.__qualname__ = f"register_law.<{name}>"
+    build.__doc__ = summary
+    build._law = law            # type: ignore[attr-defined]  # the same law registered again
+    register_controller(name, build, summary=summary, reference=reference or build.__module__,
+                        family=family, tuning_space=tuning_space)
+
+
+def _settings(params) -> dict[str, Any]:
+    """A law's parameters as JSON-friendly settings (a NamedTuple's or a dataclass's fields)."""
+    import dataclasses
+
+    import numpy as np
+
+    if hasattr(params, "_asdict"):
+        items = params._asdict()
+    elif dataclasses.is_dataclass(params):
+        items = {f.name: getattr(params, f.name) for f in dataclasses.fields(params)}
+    else:
+        return {}
+    return {k: (np.asarray(v).tolist() if isinstance(v, np.ndarray) else v)
+            for k, v in items.items()}
+
+
+def _same_law(old: Callable, new: Callable) -> bool:
+    """Two :func:`register_law` builders of one law (its module imported again)."""
+    a, b = getattr(old, "_law", None), getattr(new, "_law", None)
+    return (a is not None and b is not None and getattr(a, "__module__", 1) ==
+            getattr(b, "__module__", 2) and getattr(a, "__qualname__", 1) ==
+            getattr(b, "__qualname__", 2))
 
 
 def _load_builtins() -> None:

@@ -110,6 +110,7 @@ import numpy as np
 
 from ftc_pin._numba import njit
 from ftc_pin._validation import boolean, number
+from ftc_pin.plant.disturbances import in_window
 
 #: kind codes in the record ``diagnosis_kind`` (0: no alarm)
 HEALTHY, PENDING, LOE, BIAS, LOCK, FLOAT, HARD_OVER = 0, 1, 2, 3, 4, 5, 6
@@ -396,14 +397,27 @@ def decide_kind(alpha, b, x, pre, thr, limit, dead, unit, tol):
 
 
 @njit(cache=True)
-def diagnosis_step(p, st, sc, gravity, jac, work, dead, k, t, dt, v, M, C, G, force_on, force,
-                   fv, fc, limits, r_out, kind_out, alpha_out, bias_out):
+def diagnosis_step(diag, tick, v, io, env):
     """One step of the diagnoser at t_k (module docstring), before the command of step k.
 
-    ``jac`` holds the controller model's end-effector linear Jacobian at q_k; ``UPREV`` of the
-    state the command sat(u_{k−1}) held over the last step (:func:`remember_sent`). Writes the
-    record row (residual innovation ρ, kind code, α̂, ũ̂) and ``dead``.
+    Args:
+        diag: the :class:`DiagnosisPack`; ``diag.jac`` holds the controller model's end-effector
+            linear Jacobian at q_k, ``UPREV`` of its state the command sat(u_{k−1}) held over
+            the last step (:func:`remember_sent`). Its state and ``dead`` are written.
+        tick: the step's k, t_k and dt (:class:`~ftc_pin.sim.steps.Tick`).
+        v: the measured velocity v_k, shape (nv,).
+        io: the tick's arrays (:class:`~ftc_pin.sim.steps.TickIO`): the model's M, C, G read,
+            the record row (residual innovation ρ, kind code, α̂, ũ̂) written.
+        env: the known inputs (:class:`~ftc_pin.sim.steps.Environment`): friction, the
+            end-effector force and its window, the limits u_m.
     """
+    p, st, sc, gravity, jac, work, dead = (diag.params, diag.state, diag.scalars, diag.gravity,
+                                           diag.jac, diag.work, diag.dead)
+    t, dt = tick.t, tick.dt
+    M, C, G = io.M, io.C, io.G
+    force_on = in_window(env.force_window, t)
+    force, fv, fc, limits = env.force, env.fv, env.fc, env.limits
+    r_out, kind_out, alpha_out, bias_out = io.residual, io.kind, io.alpha_hat, io.bias_hat
     nv = v.shape[0]
     beta = work[0]
     phi = work[1]

@@ -71,13 +71,16 @@ from ftc_pin.sim.model_kernels import integrates_itself
 from ftc_pin.sim.result import SimResult
 from ftc_pin.sim.scenario import Scenario
 from ftc_pin.sim.steps import (
+    ControllerPacks,
     Dims,
     Environment,
     FunnelPack,
+    Grid,
     LawPack,
     ObserverPack,
     RecordPack,
     ReferencePack,
+    Span,
     Switches,
     Tableau,
     run_steps,
@@ -416,15 +419,16 @@ def _run_loop(models, run: RunInputs, rec: Records, progress) -> None:
     runner, plant_m, ctrl_m = models
     n = len(run.times) - 1
     y = run.y0.copy()
-    y_next = np.empty_like(y)
-    packs = writable((plant_m, ctrl_m, run.dims, run.law, run.switches, run.observer,
-                      run.environment, run.faults, run.diagnosis, run.funnel, run.reference,
-                      run.tableau, rec.pack(), y, y_next))
+    packs = writable((plant_m, ctrl_m, run.dims,
+                      ControllerPacks(run.law, run.switches, run.observer, run.funnel,
+                                      run.diagnosis),
+                      run.environment, run.faults, Grid(run.reference, run.tableau), rec.pack(),
+                      y))
     chunk = max(1, (n + 1) // 100) if progress is not None else n + 1
     for k0 in range(0, n + 1, chunk):
         k1 = min(n + 1, k0 + chunk)
         try:
-            status, k = runner(k0, k1, n, *packs)
+            status, k = runner(Span(k0, k1, n), *packs)
         except ControllerFailed as exc:     # the law raised at a step of this chunk
             rec.done = _rows_before(run.times, exc.time)
             raise
@@ -434,7 +438,7 @@ def _run_loop(models, run: RunInputs, rec: Records, progress) -> None:
             raise _compiled_law_failed(run, exc, run.times[k0], run.times[k1 - 1]) from exc
         rec.done = k if status == OK else rec.done
         if status != OK:
-            _fail(run, rec, k, status, y_next)
+            _fail(run, rec, k, status, y)
         if progress is not None:
             progress((k1 - 1) / n if n else 1.0)
 
@@ -599,7 +603,10 @@ def _is_mujoco(model) -> bool:
 
 
 def _fail(run: RunInputs, rec: Records, k: int, status: int, y_next) -> None:
-    """Raise the error of a failed step k (both engines; the message is the same in each)."""
+    """Raise the error of a failed step k (both engines; the message is the same in each).
+
+    ``y_next``: the state the step produced (the skeleton leaves it in its flat state).
+    """
     layout = run.layout
     rec.done = k - 1 if status == BAD_TORQUE else k
     q, _, v, _, _ = layout.split(rec.states[k])

@@ -8,7 +8,7 @@ Build once, then call at every control period dt::
         q, v = my_robot_or_other_simulator(tau)
 
 ``step`` runs the *same compiled function* as the simulator's step skeleton
-(:func:`~ftc_pin.sim.steps.controller_step`, which shares :func:`~ftc_pin.sim.steps._control`
+(:func:`~ftc_pin.sim.steps.controller_step`, which shares :func:`~ftc_pin.sim.steps.control_tick`
 with :func:`~ftc_pin.sim.steps.run_steps`): the funnel and its run-time state, the ESO, the
 law's memory and the recovery switches advance inside. The ESO is *sampled* — between two calls
 it sees the configuration of the last call, held, as any digital controller must — so driving
@@ -71,8 +71,10 @@ from ftc_pin.sim.simulator import (
     tabulate_reference,
 )
 from ftc_pin.sim.steps import (
+    ControllerPacks,
     Dims,
     LawPack,
+    Tick,
     compiled_engine,
     controller_step,
     writable,
@@ -162,7 +164,6 @@ class ControllerStepper:
         self._funnel = writable(controller_packs(self.controller, True)[2])
         self._law: LawPack | None = None
         self._y = np.zeros(self._layout.size)
-        self._y_next = np.empty_like(self._y)
         self._u = np.zeros(nv)
         self._saturated = np.zeros(nv, dtype=bool)
         self._entry: Callable | None = None
@@ -266,9 +267,10 @@ class ControllerStepper:
         y[layout.q] = q
         y[layout.v] = v
         ref = self._reference
-        args = (self._model, self._dims, self._law, self._switches, self._observer, self._env,
-                self._funnel, self._rk, self._diag, k, float(ref.times[k]), self.dt, ref.q[k],
-                ref.v[k], ref.a[k], y, self._y_next, self._u, self._saturated, self._diag_out)
+        cp = ControllerPacks(self._law, self._switches, self._observer, self._funnel, self._diag)
+        args = (self._model, self._dims, cp, self._env, self._rk,
+                Tick(k, float(ref.times[k]), self.dt, ref.q[k], ref.v[k], ref.a[k]), y, self._u,
+                self._saturated, self._diag_out)
         try:
             status, events, reset = self._tick(args)
         except ControllerFailed as exc:

@@ -31,7 +31,7 @@ from numba.extending import overload
 from ftc_pin._numba import njit
 from ftc_pin.control.funnel import MU, funnel_check
 from ftc_pin.control.observer import stack_derivative as observer_stack
-from ftc_pin.control.port import LAW_U, LAW_Z, apply_law, command, compiled_kernel
+from ftc_pin.control.port import LAW_U, LAW_Z, ControlInput, apply_law, command, compiled_kernel
 from ftc_pin.plant.actuators import actuate
 from ftc_pin.plant.disturbances import in_window, lumped_disturbance, net_torque
 from ftc_pin.sim.accommodation import accommodate, decouple
@@ -173,6 +173,42 @@ class LawPack(NamedTuple):
     u_prev: np.ndarray
 
 
+class ControllerPacks(NamedTuple):
+    """The controller's side of the skeleton, what travels together through a control tick.
+
+    Attributes:
+        law: :class:`LawPack`.
+        switches: :class:`Switches`.
+        obs: :class:`ObserverPack` (the ESO's gains).
+        funnel: :class:`FunnelPack` (the run-time funnel; its state updated in place).
+        diag: :class:`~ftc_pin.sim.diagnosis.DiagnosisPack` (the diagnoser; updated in place).
+    """
+
+    law: LawPack
+    switches: Switches
+    obs: ObserverPack
+    funnel: FunnelPack
+    diag: tuple
+
+
+class Grid(NamedTuple):
+    """The time grid: the reference sampled on it, and the scheme that steps between its points.
+
+    ``ref`` a :class:`ReferencePack`, ``rk`` the Runge–Kutta :class:`Tableau`.
+    """
+
+    ref: ReferencePack
+    rk: Tableau
+
+
+class Span(NamedTuple):
+    """The steps one call of :func:`run_steps` runs, begin..end−1, and the run's last index."""
+
+    begin: int
+    end: int
+    last: int
+
+
 def _net_torque(plant, nv, env, ts, qs, vs, tau, jac, net):
     """Write the torque that drives the plant: τ − τ_F(v) (51) − J_linᵀ F_ext (50) in the force window."""
     net_torque(tau, vs, env.fv, env.fc, net)
@@ -199,18 +235,80 @@ def _observer_derivative(ctrl, dims, obs, ys, meas_q, vs, a, u, work, out):
     observer_stack(vs, a, x2s, x3s, err, nominal, obs.s1, obs.s2, obs.s3, out)  # ESO (19)
 
 
-def _derivative(plant, ctrl, dims, env, obs, ts, ys, meas_q, u, tau, work, jac, out):
+class StageDrive(NamedTuple):
+    """What drives the Runge–Kutta stages of one step (:func:`_rk_stages`).
+
+    Attributes:
+        t, dt: the step's start t_k and the step h [s].
+        stages: how many stages to evaluate (all S, or 1: the last step's record needs q̈_k).
+        q_held: the configuration measured at t_k, (nq,) (what a sampled ESO sees).
+        u: what drives the ESO, (nv,) [N·m].
+        tau: the actuators' torque that drives the plant, (nv,) [N·m].
+        sampled: the ESO sees ``q_held`` at every stage (:attr:`Switches.sampled_observer`).
+        observer_only: only the ESO moves (the step API; the plant's entries stand still).
+    """
+
+    t: float
+    dt: float
+    stages: int
+    q_held: np.ndarray
+    u: np.ndarray
+    tau: np.ndarray
+    sampled: bool
+    observer_only: bool
+
+
+class StageWork(NamedTuple):
+    """Scratch of the Runge–Kutta stages (:func:`stage_work`).
+
+    ks (S, ny) the stage derivatives, incr and yi (ny,), work (4, nv), jac (3, nv), still (nv,)
+    zeros (the plant's rates when only the ESO moves).
+    """
+
+    ks: np.ndarray
+    incr: np.ndarray
+    yi: np.ndarray
+    work: np.ndarray
+    jac: np.ndarray
+    still: np.ndarray
+
+
+def stage_work(S, ny, nv):
+    """A :class:`StageWork` for S stages, a flat state of ny entries and nv joints."""
+    return StageWork(np.zeros((S, ny)), np.empty(ny), np.empty(ny), np.empty((4, nv)),
+                     np.empty((3, nv)), np.zeros(nv))
+
+
+def _derivative(plant, ctrl, dims, env, obs, drive, ts, ys, w, out):
     """Write out = f(t, y) of the flat state: plant (11)/(50)–(51) and ESO (19), shape (5 nv,).
 
-    ``meas_q``: what the ESO measures (the stage's configuration, or the step's held one).
+    The ESO measures the stage's configuration, or the step's held one (``drive.sampled``);
+    with ``drive.observer_only`` the plant's rates are zero (only the ESO moves).
     """
     nq, nv = dims.nq, dims.nv
+    meas_q = drive.q_held if drive.sampled else ys[0:nq]
+    if drive.observer_only:
+        _observer_derivative(ctrl, dims, obs, ys, meas_q, w.still, w.still, drive.u, w.work, out)
+        return
     iv, ix2 = 2 * nq, 2 * nq + nv
     qs, vs = ys[0:nq], ys[iv:ix2]
-    net, a = work[0], work[1]
-    _net_torque(plant, nv, env, ts, qs, vs, tau, jac, net)
+    net, a = w.work[0], w.work[1]
+    _net_torque(plant, nv, env, ts, qs, vs, drive.tau, w.jac, net)
     model_forward(plant, qs, vs, net, a)                      # plant (11)
-    _observer_derivative(ctrl, dims, obs, ys, meas_q, vs, a, u, work, out)
+    _observer_derivative(ctrl, dims, obs, ys, meas_q, vs, a, drive.u, w.work, out)
+
+
+def _rk_stages(plant, ctrl, dims, env, obs, rk, drive, y, w):
+    """The Runge–Kutta stages of one step from y: write ``w.ks[i]`` for the first drive.stages."""
+    ks, incr, yi = w.ks, w.incr, w.yi
+    for i in range(drive.stages):
+        if i > 0 and combine_stages(rk.A[i], ks, i, incr):
+            _add(plant, dims, y, incr, drive.dt, yi)
+            stage = yi
+        else:
+            stage = y
+        _derivative(plant, ctrl, dims, env, obs, drive, drive.t + rk.c[i] * drive.dt, stage, w,
+                    ks[i])
 
 
 def _remember_command(law, u, limits):
@@ -223,27 +321,66 @@ def _remember_command(law, u, limits):
         law.u_prev[i] = min(max(u[i], -limits[i]), limits[i])
 
 
-def _control(ctrl, dims, law, switches, funnel, t, dt, q_ref, v_ref, a_ref, y, M, C, G, e1,
-             mu, law_out, inside, dead, Ml, Cl):
-    """The controller's part of a step, at (t, y): e1, the funnel, the ESO reset at an exit, the law.
+class Tick(NamedTuple):
+    """One control step's index, time and reference: k, t_k [s], dt [s], q_d, ẋd, ẍd at t_k."""
 
-    Shared by :func:`run_steps` and :func:`controller_step` (the step API). Writes M, C, G,
-    e1, μ (3, nv), the law's out (2, nv) and ``inside``; returns (funnel events, ESO reset).
-    ``dead`` (nv,) bool: joints the diagnoser took out of the law's model (accommodation,
-    :func:`~ftc_pin.sim.accommodation.decouple` into the scratch Ml, Cl); their funnel exits do not
-    re-initialise the ESO. All False: the law sees M, C themselves.
+    k: int
+    t: float
+    dt: float
+    q_ref: np.ndarray
+    v_ref: np.ndarray
+    a_ref: np.ndarray
+
+
+class TickIO(NamedTuple):
+    """The arrays of one control tick (:func:`control_tick`), shapes (nv,) unless said.
+
+    Scratch it overwrites: M, C (nv, nv), G, e1, μ (3, nv), the law's out (2, nv), the law's
+    model with dead joints out Ml, Cl (nv, nv), and u_obs (what drives the ESO: u, or the torque
+    expected to arrive). The step's record row it fills: the command u, saturated (|u_law| >
+    u_m), inside (the funnel), and the diagnoser's innovation, kind code, α̂ and ũ̂.
     """
+
+    M: np.ndarray
+    C: np.ndarray
+    G: np.ndarray
+    e1: np.ndarray
+    mu: np.ndarray
+    law_out: np.ndarray
+    Ml: np.ndarray
+    Cl: np.ndarray
+    u_obs: np.ndarray
+    u: np.ndarray
+    saturated: np.ndarray
+    inside: np.ndarray
+    residual: np.ndarray
+    kind: np.ndarray
+    alpha_hat: np.ndarray
+    bias_hat: np.ndarray
+
+
+def _control(ctrl, dims, cp, tick, y, io):
+    """The law's part of a tick, at (t, y): e1, the funnel, the ESO reset at an exit, the law.
+
+    Writes io's M, C, G, e1, μ (3, nv), the law's out (2, nv) and ``inside``; returns (funnel
+    events, ESO reset). ``cp.diag.dead`` (nv,) bool: joints the diagnoser took out of the law's model
+    (accommodation, :func:`~ftc_pin.sim.accommodation.decouple` into the scratch Ml, Cl); their
+    funnel exits do not re-initialise the ESO. All False: the law sees M, C themselves.
+    """
+    law, switches, funnel, dead = cp.law, cp.switches, cp.funnel, cp.diag.dead
     nq, nv = dims.nq, dims.nv
     iv, ix2, ix3 = 2 * nq, 2 * nq + nv, 2 * nq + 2 * nv
     q = y[0:nq]
     v = y[iv:ix2]
-    model_terms(ctrl, q, v, M, C, G)
+    M, C, e1, inside = io.M, io.C, io.e1, io.inside
+    model_terms(ctrl, q, v, M, C, io.G)
     if dims.euclidean:
         for i in range(nv):
-            e1[i] = q[i] - q_ref[i]
+            e1[i] = q[i] - tick.q_ref[i]
     else:
-        model_difference(ctrl, q_ref, q, e1)
-    events = funnel_check(funnel.params, funnel.state, t, e1, funnel.s1, funnel.s2, inside, mu)
+        model_difference(ctrl, tick.q_ref, q, e1)
+    events = funnel_check(funnel.params, funnel.state, tick.t, e1, funnel.s1, funnel.s2, inside,
+                          io.mu)
     reset = False
     exited = False
     lost = False
@@ -257,13 +394,47 @@ def _control(ctrl, dims, law, switches, funnel, t, dt, q_ref, v_ref, a_ref, y, M
             reset_observer(y, nq, nv)
         reset = True
     if lost:
-        decouple(dead, M, C, Ml, Cl)
-        apply_law(law.params, law.state, t, dt, e1, v, v_ref, a_ref, y[ix3:], Ml, Cl, G, mu,
-                  law.u_prev, law_out)
-    else:
-        apply_law(law.params, law.state, t, dt, e1, v, v_ref, a_ref, y[ix3:], M, C, G, mu,
-                  law.u_prev, law_out)
+        decouple(dead, M, C, io.Ml, io.Cl)
+        M, C = io.Ml, io.Cl
+    x = ControlInput(tick.t, tick.dt, tick.k, q, v, e1, tick.q_ref, tick.v_ref, tick.a_ref, M, C,
+                     io.G, y[ix3:], io.mu, funnel.s1, funnel.s2, law.u_prev)
+    apply_law(law.params, x, law.state, io.law_out)
     return events, reset
+
+
+def control_tick(ctrl, dims, cp, env, tick, y, io):
+    """The control tick of step k, written once for :func:`run_steps` and :func:`controller_step`.
+
+    At (t_k, y): the law (:func:`_control`: e1, the funnel, the ESO reset at an exit, the law on
+    the controller model's M, C, G); if its command is finite, the diagnoser (q_k, v_k,
+    sat(u_{k−1}), the model), the command stage, the accommodation (into ``io.u_obs``, what
+    drives the ESO) and what the diagnoser and the law remember of the command sent.
+
+    Returns:
+        (funnel events, ESO reset, finite): finite False when u_law is not (``io.u`` holds it).
+    """
+    law, switches, diag = cp.law, cp.switches, cp.diag
+    events, reset = _control(ctrl, dims, cp, tick, y, io)
+    u_law = io.law_out[LAW_U]
+    if not np.isfinite(u_law.sum()):
+        io.u[:] = u_law
+        return events, reset, False
+    if diag.params.enabled:
+        nq = dims.nq
+        model_jacobian(ctrl, y[0:nq], diag.jac)
+        diagnosis_step(diag, tick, y[2 * nq:2 * nq + dims.nv], io, env)
+    command(u_law, env.limits, switches.saturate_command, io.u, io.saturated)
+    accommodate(diag.params, diag.state, io.u, env.limits, io.u_obs)
+    remember_sent(diag.state, io.u, env.limits)
+    _remember_command(law, io.u_obs, env.limits)
+    return events, reset, True
+
+
+def tick_scratch(nv):
+    """The scratch part of a :class:`TickIO` for nv joints (M, C, G, e1, μ, out, Ml, Cl, u_obs)."""
+    return (np.empty((nv, nv)), np.empty((nv, nv)), np.empty(nv), np.empty(nv),
+            np.empty((3, nv)), np.empty((2, nv)), np.empty((nv, nv)), np.empty((nv, nv)),
+            np.empty(nv))
 
 
 def _add(plant, dims, y, incr, h, out):
@@ -280,57 +451,46 @@ def _add(plant, dims, y, incr, h, out):
         out[j] = y[j] + step[j - 2 * nq + 2 * nv]
 
 
-def run_steps(k_begin, k_end, n, plant, ctrl, dims, law, switches, obs, env, faults, diag,
-              funnel, ref, rk, rec, y, y_next):
-    """Steps k_begin..k_end−1 of a run (the module docstring gives the order).
+def run_steps(span, plant, ctrl, dims, cp, env, faults, grid, rec, y):
+    """Steps span.begin..span.end−1 of a run (the module docstring gives the order).
 
     Args:
-        k_begin: the first step to run.
-        k_end: one past the last step to run.
-        n: the run's last step index.
+        span: :class:`Span` (the steps to run, and the run's last step index).
         plant: the plant's model (:mod:`ftc_pin.sim.model_kernels`).
         ctrl: the controller's nominal model.
         dims: :class:`Dims`.
-        law: :class:`LawPack`.
-        switches: :class:`Switches`.
-        obs: :class:`ObserverPack`.
+        cp: :class:`ControllerPacks` (the law, the switches, the ESO, the run-time funnel and the
+            diagnoser; their state updated in place).
         env: :class:`Environment`.
         faults: :class:`~ftc_pin.plant.actuators.ActuatorTable`.
-        diag: :class:`~ftc_pin.sim.diagnosis.DiagnosisPack` (the diagnoser's state, updated in
-            place, and whether it accommodates).
-        funnel: :class:`FunnelPack`.
-        ref: :class:`ReferencePack`.
-        rk: :class:`Tableau`.
+        grid: :class:`Grid` (the reference on the time grid and the Runge–Kutta scheme).
         rec: :class:`RecordPack`, filled row by row.
-        y: the flat state (advanced in place).
-        y_next: scratch of the same shape.
+        y: the flat state, advanced in place; after a step that fails its check (BAD_STATE,
+            BAD_OBSERVER, TOO_FAST) it holds the state that failed.
 
     Returns:
         (status, k): OK, or BAD_TORQUE (u at step k not finite), BAD_STATE, BAD_OBSERVER
         or TOO_FAST (after step k); rows 0..k of the records are filled.
     """
+    ref, rk = grid.ref, grid.rk
+    switches, obs = cp.switches, cp.obs
+    n = span.last
+    y_next = np.empty_like(y)
     nq, nv = dims.nq, dims.nv
     iv, ix2, ix3 = 2 * nq, 2 * nq + nv, 2 * nq + 2 * nv
     S = rk.b.shape[0]
-    ny = y.shape[0]
-    work = np.empty((4, nv))
-    jac = np.empty((3, nv))
-    M, C, G = np.empty((nv, nv)), np.empty((nv, nv)), np.empty(nv)   # the nominal terms
-    e1 = np.empty(nv)
-    mu = np.empty((3, nv))     # μ, μ̇, μ̈ per joint
-    law_out = np.empty((2, nv))
-    ks = np.empty((S, ny))     # stage derivatives (tangent space, 5 nv)
-    incr = np.empty(ks.shape[1])
-    yi = np.empty(ny)
-    Ml, Cl = np.empty((nv, nv)), np.empty((nv, nv))   # the law's model with dead joints out
-    u_obs = np.empty(nv)       # what drives the ESO: u, or the torque expected to arrive
-    for k in range(k_begin, k_end):
+    w = stage_work(S, y.shape[0], nv)
+    M, C, G, e1, mu, law_out, Ml, Cl, u_obs = tick_scratch(nv)
+    for k in range(span.begin, span.end):
         t = ref.times[k]
         q = y[0:nq]
         v = y[iv:ix2]
-        events, reset = _control(ctrl, dims, law, switches, funnel, t, ref.dt, ref.q[k],
-                                 ref.v[k], ref.a[k], y, M, C, G, e1, mu, law_out,
-                                 rec.inside[k], diag.dead, Ml, Cl)
+        io = TickIO(M, C, G, e1, mu, law_out, Ml, Cl, u_obs, rec.u[k], rec.saturated[k],
+                    rec.inside[k], rec.residual[k], rec.diagnosis_kind[k], rec.alpha_hat[k],
+                    rec.bias_hat[k])
+        events, reset, finite = control_tick(ctrl, dims, cp, env,
+                                             Tick(k, t, ref.dt, ref.q[k], ref.v[k], ref.a[k]),
+                                             y, io)
         rec.funnel_events[k] = events
         if reset:
             rec.observer_reset[k] = True
@@ -338,70 +498,49 @@ def run_steps(k_begin, k_end, n, plant, ctrl, dims, law, switches, obs, env, fau
         rec.states[k] = y
         rec.e[k] = e1
         rec.z[k] = law_out[LAW_Z]
-        u_law = law_out[LAW_U]
-        if not np.isfinite(u_law.sum()):
-            rec.u[k] = u_law
+        if not finite:
             return BAD_TORQUE, k
-        u = rec.u[k]
-        if diag.params.enabled:   # the diagnoser at t_k: q_k, v_k, sat(u_{k-1}), the model
-            model_jacobian(ctrl, q, diag.jac)
-            diagnosis_step(diag.params, diag.state, diag.scalars, diag.gravity, diag.jac,
-                           diag.work, diag.dead, k, t, ref.dt, v, M, C, G,
-                           in_window(env.force_window, t), env.force, env.fv, env.fc,
-                           env.limits, rec.residual[k], rec.diagnosis_kind[k],
-                           rec.alpha_hat[k], rec.bias_hat[k])
-        command(u_law, env.limits, switches.saturate_command, u, rec.saturated[k])
-        accommodate(diag.params, diag.state, u, env.limits, u_obs)
-        remember_sent(diag.state, u, env.limits)
-        _remember_command(law, u_obs, env.limits)
+        u = io.u
         tau = actuate(u, env.limits, faults.alpha[k], faults.bias[k], faults.mode[k],
                       faults.hard[k], faults.previous, faults.locked, faults.lock_active)
         rec.tau[k] = tau
         last = k == n
-        for i in range(1 if last else S):
-            if i > 0 and combine_stages(rk.A[i], ks, i, incr):
-                _add(plant, dims, y, incr, ref.dt, yi)
-                stage = yi
-            else:
-                stage = y
-            meas_q = q if switches.sampled_observer else stage[0:nq]
-            _derivative(plant, ctrl, dims, env, obs, t + rk.c[i] * ref.dt, stage, meas_q,
-                        u_obs, tau, work, jac, ks[i])
-        lumped_disturbance(u, M, ks[0, 2 * nv:3 * nv], C, v, G, y[ix3:], rec.disturbance[k],
+        drive = StageDrive(t, ref.dt, 1 if last else S, q, u_obs, tau, switches.sampled_observer,
+                           False)
+        _rk_stages(plant, ctrl, dims, env, obs, rk, drive, y, w)
+        lumped_disturbance(u, M, w.ks[0, 2 * nv:3 * nv], C, v, G, y[ix3:], rec.disturbance[k],
                            rec.disturbance_estimate[k])       # q̈_k = the first stage's v̇
         if last:
             break
-        combine_stages(rk.b, ks, S, incr)
-        _add(plant, dims, y, incr, ref.dt, y_next)
+        combine_stages(rk.b, w.ks, S, w.incr)
+        _add(plant, dims, y, w.incr, ref.dt, y_next)
         if dims.plant_steps:      # the plant's own integrator, the net torque held over the step
-            net = work[0]
-            _net_torque(plant, nv, env, t, q, v, tau, jac, net)
+            net = w.work[0]
+            _net_torque(plant, nv, env, t, q, v, tau, w.jac, net)
             model_advance(plant, q, v, net, ref.dt, y_next[0:nq], y_next[iv:ix2])
         status = step_status(y_next, nq, nv, env.max_velocity)
         if status == BAD_OBSERVER and switches.reset_diverged_observer:
             reset_observer(y_next, nq, nv)
             rec.observer_reset[k + 1] = True
             status = step_status(y_next, nq, nv, env.max_velocity)
+        y[:] = y_next
         if status != OK:
             return status, k
-        y[:] = y_next
-    return OK, k_end - 1
+    return OK, span.end - 1
 
 
-def controller_step(ctrl, dims, law, switches, obs, env, funnel, rk, diag, k, t, dt, q_ref,
-                    v_ref, a_ref, y, y_next, u, saturated, diag_out):
+def controller_step(ctrl, dims, cp, env, rk, tick, y, u, saturated, diag_out):
     """One call of the step API (:class:`~ftc_pin.sim.stepper.ControllerStepper`).
 
     ``y`` holds the measured (q, v), written by the caller, and the ESO's state. Computes the
-    command exactly as :func:`run_steps` does (:func:`_control`, the finiteness check,
-    :func:`~ftc_pin.control.port.command`) into ``u`` (and ``saturated``), then advances the
-    ESO over [t, t + dt] with the measured configuration held (the sampled ESO of
-    :class:`Switches`), by the same Runge–Kutta arithmetic; the plant's entries of y are left as
-    measured. With ``reset_diverged_observer`` a non-finite ESO is re-initialised. The fault
-    diagnoser (``diag``, a :class:`~ftc_pin.sim.diagnosis.DiagnosisPack`) runs as in
-    :func:`run_steps`, before the command, and writes ``diag_out`` (4, nv): the innovation ρ,
-    the kind code, α̂ and ũ̂; its accommodation, if switched on, acts on ``u`` and on what
-    drives the ESO.
+    command exactly as :func:`run_steps` does (:func:`control_tick`: the law, the finiteness
+    check, the diagnoser, the command stage, the accommodation) into ``u`` (and ``saturated``),
+    then advances the ESO over [t, t + dt] with the measured configuration held (the sampled
+    ESO of :class:`Switches`), by the same Runge–Kutta stages (:func:`_rk_stages`, only the
+    ESO moving); the plant's entries of y are left as measured. With
+    ``reset_diverged_observer`` a non-finite ESO is re-initialised. ``diag_out`` (4, nv): the
+    diagnoser's innovation ρ, the kind code, α̂ and ũ̂ (``cp.diag``, a
+    :class:`~ftc_pin.sim.diagnosis.DiagnosisPack`).
 
     Returns:
         (status, funnel events, ESO reset): status OK or BAD_TORQUE (u not finite; u holds it).
@@ -410,50 +549,24 @@ def controller_step(ctrl, dims, law, switches, obs, env, funnel, rk, diag, k, t,
     iv, ix2 = 2 * nq, 2 * nq + nv
     S = rk.b.shape[0]
     ny = y.shape[0]
-    work = np.empty((4, nv))
-    M, C, G = np.empty((nv, nv)), np.empty((nv, nv)), np.empty(nv)
-    e1 = np.empty(nv)
-    mu = np.empty((3, nv))
-    law_out = np.empty((2, nv))
-    inside = np.empty(nv, dtype=np.bool_)
-    ks = np.zeros((S, ny))
-    incr = np.empty(ny)
-    yi = np.empty(ny)
-    still = np.zeros(nv)         # the plant's entries do not move within the observer's step
-    Ml, Cl = np.empty((nv, nv)), np.empty((nv, nv))
-    u_obs = np.empty(nv)
-    events, reset = _control(ctrl, dims, law, switches, funnel, t, dt, q_ref, v_ref, a_ref, y,
-                             M, C, G, e1, mu, law_out, inside, diag.dead, Ml, Cl)
-    u_law = law_out[LAW_U]
-    if not np.isfinite(u_law.sum()):
-        u[:] = u_law
+    y_next = np.empty(ny)
+    w = stage_work(S, ny, nv)
+    M, C, G, e1, mu, law_out, Ml, Cl, u_obs = tick_scratch(nv)
+    io = TickIO(M, C, G, e1, mu, law_out, Ml, Cl, u_obs, u, saturated,
+                np.empty(nv, dtype=np.bool_), diag_out[0], diag_out[1], diag_out[2], diag_out[3])
+    events, reset, finite = control_tick(ctrl, dims, cp, env, tick, y, io)
+    if not finite:
         return BAD_TORQUE, events, reset
-    q = y[0:nq]
-    if diag.params.enabled:       # as in run_steps: q_k, v_k, sat(u_{k-1}), the model
-        model_jacobian(ctrl, q, diag.jac)
-        diagnosis_step(diag.params, diag.state, diag.scalars, diag.gravity, diag.jac,
-                       diag.work, diag.dead, k, t, dt, y[iv:ix2], M, C, G,
-                       in_window(env.force_window, t), env.force, env.fv, env.fc,
-                       env.limits, diag_out[0], diag_out[1], diag_out[2], diag_out[3])
-    command(u_law, env.limits, switches.saturate_command, u, saturated)
-    accommodate(diag.params, diag.state, u, env.limits, u_obs)
-    remember_sent(diag.state, u, env.limits)
-    _remember_command(law, u_obs, env.limits)
-    for i in range(S):
-        if i > 0 and combine_stages(rk.A[i], ks, i, incr):
-            _add(ctrl, dims, y, incr, dt, yi)
-            stage = yi
-        else:
-            stage = y
-        _observer_derivative(ctrl, dims, obs, stage, q, still, still, u_obs, work, ks[i])
-    combine_stages(rk.b, ks, S, incr)
-    _add(ctrl, dims, y, incr, dt, y_next)
+    drive = StageDrive(tick.t, tick.dt, S, y[0:nq], u_obs, u_obs, True, True)
+    _rk_stages(ctrl, ctrl, dims, env, cp.obs, rk, drive, y, w)
+    combine_stages(rk.b, w.ks, S, w.incr)
+    _add(ctrl, dims, y, w.incr, tick.dt, y_next)
     finite = True
     for j in range(nq, iv):
         finite = finite and np.isfinite(y_next[j])
     for j in range(ix2, ny):
         finite = finite and np.isfinite(y_next[j])
-    if not finite and switches.reset_diverged_observer:
+    if not finite and cp.switches.reset_diverged_observer:
         y_next[0:nq] = y[0:nq]
         y_next[iv:ix2] = y[iv:ix2]
         reset_observer(y_next, nq, nv)
@@ -468,8 +581,13 @@ def controller_step(ctrl, dims, law, switches, obs, env, funnel, rk, diag, k, t,
 # The helpers compile from their own source when the skeleton is compiled (an overload whose
 # implementation is the function itself); run as Python they are plain functions.
 @overload(_derivative)
-def _derivative_compiled(plant, ctrl, dims, env, obs, ts, ys, meas_q, u, tau, work, jac, out):
+def _derivative_compiled(plant, ctrl, dims, env, obs, drive, ts, ys, w, out):
     return _derivative
+
+
+@overload(_rk_stages)
+def _rk_stages_compiled(plant, ctrl, dims, env, obs, rk, drive, y, w):
+    return _rk_stages
 
 
 @overload(_observer_derivative)
@@ -483,9 +601,13 @@ def _remember_command_compiled(law, u, limits):
 
 
 @overload(_control)
-def _control_compiled(ctrl, dims, law, switches, funnel, t, dt, q_ref, v_ref, a_ref, y, M, C,
-                      G, e1, mu, law_out, inside, dead, Ml, Cl):
+def _control_compiled(ctrl, dims, cp, tick, y, io):
     return _control
+
+
+@overload(control_tick)
+def _control_tick_compiled(ctrl, dims, cp, env, tick, y, io):
+    return control_tick
 
 
 @overload(_net_torque)
@@ -496,6 +618,16 @@ def _net_torque_compiled(plant, nv, env, ts, qs, vs, tau, jac, net):
 @overload(_add)
 def _add_compiled(plant, dims, y, incr, h, out):
     return _add
+
+
+@overload(stage_work)
+def _stage_work_compiled(S, ny, nv):
+    return stage_work
+
+
+@overload(tick_scratch)
+def _tick_scratch_compiled(nv):
+    return tick_scratch
 
 
 def writable(value):

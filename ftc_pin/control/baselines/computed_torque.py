@@ -54,15 +54,13 @@ class ComputedTorqueParams(NamedTuple):
 
 
 @njit(cache=True)
-def computed_torque_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev,
-                        out):
+def computed_torque_law(x, p, memory, out):
     """τ = M(q̈d − Kd ė − Kp e) + C q̇ + G (module docstring); out[1] = e."""
-    n = e1.shape[0]
+    n = x.e.shape[0]
     a = np.empty(n)
     for i in range(n):
-        a[i] = xd_ddot[i] - p.kd[i] * (v[i] - xd_dot[i]) - p.kp[i] * e1[i]
-        out[1, i] = e1[i]
-    inverse_dynamics(M, C, G, v, a, out[0])
+        a[i] = x.a_ref[i] - p.kd[i] * (x.v[i] - x.v_ref[i]) - p.kp[i] * x.e[i]
+    inverse_dynamics(x.M, x.C, x.G, x.v, a, out[0])
 
 
 register_kernel(ComputedTorqueParams, computed_torque_law)

@@ -91,31 +91,30 @@ class LADRCParams(NamedTuple):
 
 
 @njit(cache=True)
-def ladrc_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out):
+def ladrc_law(x, p, memory, out):
     """The discrete ESO (predict, correct) then u (module docstring); out[1] = e."""
-    h = dt
-    for i in range(e1.shape[0]):
-        if state[4, i] == 0.0:                  # first step: start at the measured state
-            state[0, i] = e1[i]
-            state[1, i] = v[i] - xd_dot[i]
-            state[2, i] = 0.0
-            state[4, i] = 1.0
+    h = x.dt
+    for i in range(x.e.shape[0]):
+        if memory[4, i] == 0.0:                  # first step: start at the measured state
+            memory[0, i] = x.e[i]
+            memory[1, i] = x.v[i] - x.v_ref[i]
+            memory[2, i] = 0.0
+            memory[4, i] = 1.0
         else:
-            ub = min(max(u_prev[i], -p.limits[i]), p.limits[i])      # the applied command
-            a = p.b0[i] * ub - state[3, i]                           # b0 ū − q̈d, held
-            z1, z2, z3 = state[0, i], state[1, i], state[2, i]
+            ub = min(max(x.u_prev[i], -p.limits[i]), p.limits[i])      # the applied command
+            a = p.b0[i] * ub - memory[3, i]                           # b0 ū − q̈d, held
+            z1, z2, z3 = memory[0, i], memory[1, i], memory[2, i]
             p1 = z1 + h * z2 + 0.5 * h * h * (z3 + a)                # predict: Φ ẑ + Γ a
             p2 = z2 + h * (z3 + a)
             beta = math.exp(-p.omega_o[i] * h)
             one = 1.0 - beta
-            err = e1[i] - p1                                         # correct: + L (e − z̄1)
-            state[0, i] = p1 + (1.0 - beta * beta * beta) * err
-            state[1, i] = p2 + 1.5 / h * one * one * (1.0 + beta) * err
-            state[2, i] = z3 + one * one * one / (h * h) * err
-        state[3, i] = xd_ddot[i]
-        out[0, i] = (xd_ddot[i] - p.kp[i] * state[0, i] - p.kd[i] * state[1, i]
-                     - state[2, i]) / p.b0[i]
-        out[1, i] = e1[i]
+            err = x.e[i] - p1                                         # correct: + L (e − z̄1)
+            memory[0, i] = p1 + (1.0 - beta * beta * beta) * err
+            memory[1, i] = p2 + 1.5 / h * one * one * (1.0 + beta) * err
+            memory[2, i] = z3 + one * one * one / (h * h) * err
+        memory[3, i] = x.a_ref[i]
+        out[0, i] = (x.a_ref[i] - p.kp[i] * memory[0, i] - p.kd[i] * memory[1, i]
+                     - memory[2, i]) / p.b0[i]
 
 
 register_kernel(LADRCParams, ladrc_law)

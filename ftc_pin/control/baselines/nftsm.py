@@ -101,23 +101,23 @@ class NFTSMParams(NamedTuple):
 
 
 @njit(cache=True)
-def nftsm_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out):
+def nftsm_law(x, p, memory, out):
     """τ = M̂(q̈d + a) + Ĉ q̇ + Ĝ (module docstring); out[1] = s."""
-    n = e1.shape[0]
+    n = x.e.shape[0]
     a = np.empty(n)
     g1, g2 = p.gamma1, p.gamma2
     for i in range(n):
-        e = e1[i]
-        ed = v[i] - xd_dot[i]
+        e = x.e[i]
+        ed = x.v[i] - x.v_ref[i]
         se = 1.0 if e > 0.0 else (-1.0 if e < 0.0 else 0.0)
         sd = 1.0 if ed > 0.0 else (-1.0 if ed < 0.0 else 0.0)
         s = e + p.k1[i] * abs(e) ** g1 * se + p.k2[i] * abs(ed) ** g2 * sd
-        a[i] = (xd_ddot[i]
+        a[i] = (x.a_ref[i]
                 - abs(ed) ** (2.0 - g2) * sd * (1.0 + p.k1[i] * g1 * abs(e) ** (g1 - 1.0))
                 / (p.k2[i] * g2)
                 - p.k[i] * sat(s / p.phi[i]))
         out[1, i] = s
-    inverse_dynamics(M, C, G, v, a, out[0])
+    inverse_dynamics(x.M, x.C, x.G, x.v, a, out[0])
 
 
 register_kernel(NFTSMParams, nftsm_law)

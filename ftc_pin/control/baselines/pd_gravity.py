@@ -49,11 +49,10 @@ class PDGravityParams(NamedTuple):
 
 
 @njit(cache=True)
-def pd_gravity_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out):
+def pd_gravity_law(x, p, memory, out):
     """τ = G − Kp e − Kd ė (module docstring); out[1] = e."""
-    for i in range(e1.shape[0]):
-        out[0, i] = G[i] - p.kp[i] * e1[i] - p.kd[i] * (v[i] - xd_dot[i])
-        out[1, i] = e1[i]
+    for i in range(x.e.shape[0]):
+        out[0, i] = x.G[i] - p.kp[i] * x.e[i] - p.kd[i] * (x.v[i] - x.v_ref[i])
 
 
 register_kernel(PDGravityParams, pd_gravity_law)

@@ -143,27 +143,25 @@ def integrate(state, i, e, u, limit, dt, anti_windup):
 
 
 @njit(cache=True)
-def ctc_pid_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out):
+def ctc_pid_law(x, p, memory, out):
     """τ = M(q̈d − Kd ė − Kp e − Ki z) + C q̇ + G, then z's update (module docstring)."""
-    n = e1.shape[0]
+    n = x.e.shape[0]
     a = np.empty(n)
     for i in range(n):
-        a[i] = (xd_ddot[i] - p.kd[i] * (v[i] - xd_dot[i]) - p.kp[i] * e1[i]
-                - p.ki[i] * state[0, i])
-        out[1, i] = e1[i]
-    inverse_dynamics(M, C, G, v, a, out[0])
+        a[i] = (x.a_ref[i] - p.kd[i] * (x.v[i] - x.v_ref[i]) - p.kp[i] * x.e[i]
+                - p.ki[i] * memory[0, i])
+    inverse_dynamics(x.M, x.C, x.G, x.v, a, out[0])
     for i in range(n):
-        integrate(state, i, e1[i], out[0, i], p.limits[i], dt, p.anti_windup)
+        integrate(memory, i, x.e[i], out[0, i], p.limits[i], x.dt, p.anti_windup)
 
 
 @njit(cache=True)
-def pdg_pid_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out):
+def pdg_pid_law(x, p, memory, out):
     """τ = G − Kp e − Kd ė − Ki z, then z's update (module docstring)."""
-    for i in range(e1.shape[0]):
-        out[0, i] = (G[i] - p.kp[i] * e1[i] - p.kd[i] * (v[i] - xd_dot[i])
-                     - p.ki[i] * state[0, i])
-        out[1, i] = e1[i]
-        integrate(state, i, e1[i], out[0, i], p.limits[i], dt, p.anti_windup)
+    for i in range(x.e.shape[0]):
+        out[0, i] = (x.G[i] - p.kp[i] * x.e[i] - p.kd[i] * (x.v[i] - x.v_ref[i])
+                     - p.ki[i] * memory[0, i])
+        integrate(memory, i, x.e[i], out[0, i], p.limits[i], x.dt, p.anti_windup)
 
 
 register_kernel(CTCPIDParams, ctc_pid_law)

@@ -115,17 +115,17 @@ def transformed(xi):
 
 
 @njit(cache=True)
-def ppc_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out):
+def ppc_law(x, p, memory, out):
     """The two steps of the module docstring; state rows: ρ2,0 and its 'set' flag."""
-    for i in range(e1.shape[0]):
+    for i in range(x.e.shape[0]):
         s1, s2 = p.sigma_lower[i], p.sigma_upper[i]
-        xi1 = (2.0 * e1[i] / mu[MU, i] - (s2 - s1)) / (s1 + s2)
+        xi1 = (2.0 * x.e[i] / x.mu[MU, i] - (s2 - s1)) / (s1 + s2)
         eps1 = transformed(xi1)
-        e2 = v[i] - (xd_dot[i] - p.k1[i] * eps1)
-        if state[1, i] == 0.0:                   # first step: ρ2(0) > |e2(0)|
-            state[0, i] = 2.0 * abs(e2) + p.rho_inf[i]
-            state[1, i] = 1.0
-        rho2 = (state[0, i] - p.rho_inf[i]) * math.exp(-p.decay[i] * t) + p.rho_inf[i]
+        e2 = x.v[i] - (x.v_ref[i] - p.k1[i] * eps1)
+        if memory[1, i] == 0.0:                   # first step: ρ2(0) > |e2(0)|
+            memory[0, i] = 2.0 * abs(e2) + p.rho_inf[i]
+            memory[1, i] = 1.0
+        rho2 = (memory[0, i] - p.rho_inf[i]) * math.exp(-p.decay[i] * x.t) + p.rho_inf[i]
         out[0, i] = -p.k2[i] * transformed(e2 / rho2)
         out[1, i] = eps1
 

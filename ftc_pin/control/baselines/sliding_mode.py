@@ -81,16 +81,16 @@ class SlidingModeParams(NamedTuple):
 
 
 @njit(cache=True)
-def sliding_mode_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev, out):
+def sliding_mode_law(x, p, memory, out):
     """τ = M̂(q̈r − k sat(s/Φ)) + Ĉ q̇ + Ĝ (module docstring); out[1] = s."""
-    n = e1.shape[0]
+    n = x.e.shape[0]
     a = np.empty(n)
     for i in range(n):
-        ed = v[i] - xd_dot[i]
-        s = ed + p.lam[i] * e1[i]
-        a[i] = xd_ddot[i] - p.lam[i] * ed - p.k[i] * sat(s / p.phi[i])
+        ed = x.v[i] - x.v_ref[i]
+        s = ed + p.lam[i] * x.e[i]
+        a[i] = x.a_ref[i] - p.lam[i] * ed - p.k[i] * sat(s / p.phi[i])
         out[1, i] = s
-    inverse_dynamics(M, C, G, v, a, out[0])
+    inverse_dynamics(x.M, x.C, x.G, x.v, a, out[0])
 
 
 register_kernel(SlidingModeParams, sliding_mode_law)
@@ -156,17 +156,16 @@ def thin_layer(p, i, dt):
 
 
 @njit(cache=True)
-def thin_sliding_mode_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev,
-                          out):
+def thin_sliding_mode_law(x, p, memory, out):
     """The law of ``smc`` with Φ = min(k/λ, c k h) (:func:`thin_layer`); out[1] = s."""
-    n = e1.shape[0]
+    n = x.e.shape[0]
     a = np.empty(n)
     for i in range(n):
-        ed = v[i] - xd_dot[i]
-        s = ed + p.lam[i] * e1[i]
-        a[i] = xd_ddot[i] - p.lam[i] * ed - p.k[i] * sat(s / thin_layer(p, i, dt))
+        ed = x.v[i] - x.v_ref[i]
+        s = ed + p.lam[i] * x.e[i]
+        a[i] = x.a_ref[i] - p.lam[i] * ed - p.k[i] * sat(s / thin_layer(p, i, x.dt))
         out[1, i] = s
-    inverse_dynamics(M, C, G, v, a, out[0])
+    inverse_dynamics(x.M, x.C, x.G, x.v, a, out[0])
 
 
 register_kernel(ThinSlidingModeParams, thin_sliding_mode_law)

@@ -80,19 +80,18 @@ class SuperTwistingParams(NamedTuple):
 
 
 @njit(cache=True)
-def super_twisting_law(p, state, t, dt, e1, v, xd_dot, xd_ddot, x3_hat, M, C, G, mu, u_prev,
-                       out):
+def super_twisting_law(x, p, memory, out):
     """τ = M̂(q̈r + w) + Ĉ q̇ + Ĝ, then ν ← ν − h k2 sgn s (module docstring); out[1] = s."""
-    n = e1.shape[0]
+    n = x.e.shape[0]
     a = np.empty(n)
     for i in range(n):
-        ed = v[i] - xd_dot[i]
-        s = ed + p.lam[i] * e1[i]
+        ed = x.v[i] - x.v_ref[i]
+        s = ed + p.lam[i] * x.e[i]
         sg = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
-        a[i] = xd_ddot[i] - p.lam[i] * ed - p.k1[i] * math.sqrt(abs(s)) * sg + state[0, i]
-        state[0, i] -= dt * p.k2[i] * sg
+        a[i] = x.a_ref[i] - p.lam[i] * ed - p.k1[i] * math.sqrt(abs(s)) * sg + memory[0, i]
+        memory[0, i] -= x.dt * p.k2[i] * sg
         out[1, i] = s
-    inverse_dynamics(M, C, G, v, a, out[0])
+    inverse_dynamics(x.M, x.C, x.G, x.v, a, out[0])
 
 
 register_kernel(SuperTwistingParams, super_twisting_law)
