@@ -138,7 +138,7 @@ class DiagnoserState(NamedTuple):
         kind: the kind code (HEALTHY, PENDING, LOE, …).
         t_detect: when the alarm started [s] (NaN: none).
         t_clear: since when the fit looks healthy (or the deviation gone) [s] (−1: not).
-        count: consecutive steps above the threshold.
+        crossings: consecutive steps above the threshold.
         switch: consecutive steps the fit names another kind.
         v_bar: the velocity through the filter [rad/s].
         phi: the payload regressor through the filter, J̇ q̇ left out.
@@ -168,7 +168,7 @@ class DiagnoserState(NamedTuple):
     kind: np.ndarray
     t_detect: np.ndarray
     t_clear: np.ndarray
-    count: np.ndarray
+    crossings: np.ndarray
     switch: np.ndarray
     v_bar: np.ndarray
     phi: np.ndarray
@@ -630,13 +630,13 @@ def _detect(p, st, j):
     kind = st.kind[i]
     if kind == HEALTHY:
         if t >= p.settle and abs(rho) > thr:
-            if st.count[i] == 0.0:     # first crossing: the fit starts here
+            if st.crossings[i] == 0.0:     # first crossing: the fit starts here
                 _fit_prior(st, i, j.limit)
                 st.u_before[i] = st.u_bar[i]      # about what it delivered before
-            st.count[i] += 1.0
+            st.crossings[i] += 1.0
         else:
-            st.count[i] = 0.0
-        if st.count[i] >= p.confirm:
+            st.crossings[i] = 0.0
+        if st.crossings[i] >= p.confirm:
             kind = PENDING
             st.t_detect[i] = t
             st.t_clear[i] = -1.0
@@ -652,7 +652,7 @@ def _fit(p, st, j, kind):
     g1 = 0.0
     g2 = 0.0
     err = 0.0
-    if kind != HEALTHY or st.count[i] > 0.0:
+    if kind != HEALTHY or st.crossings[i] > 0.0:
         # RLS with forgetting on δ ≈ a sat(u) + b, a = α − 1
         paa = st.p_aa[i] / p.lam
         pab = st.p_ab[i] / p.lam
@@ -717,7 +717,7 @@ def _decide(p, st, j, kind, g1, g2, err):
                            tol)
         st.t_decide[i] = t
         if kind == HEALTHY:         # nothing left to explain: the fault has gone
-            st.count[i] = 0.0
+            st.crossings[i] = 0.0
         st.fit_a_decided[i] = alpha - 1.0   # the fault as decided: (α, ũ) of that decision
         st.fit_b_decided[i] = b
     elif kind == LOE or kind == BIAS:
@@ -769,7 +769,7 @@ def _clearing(p, st, j, kind, alpha, b):
                 st.t_clear[i] = t
             elif t - st.t_clear[i] >= p.clear_time:
                 kind = HEALTHY
-                st.count[i] = 0.0
+                st.crossings[i] = 0.0
                 st.t_clear[i] = -1.0
         else:
             st.t_clear[i] = -1.0
