@@ -1,11 +1,10 @@
 """Accommodation: what the law does with the fault diagnoser's findings (docs/recovery.md §7).
 
 Switched by ``Recovery.accommodate_effectiveness`` and ``Recovery.accommodate_lost_joint``
-(carried in the diagnoser's parameters, :mod:`ftc_pin.sim.diagnosis`, whose named state's
-``kind``, ``fit_a`` and ``fit_b`` it reads, :class:`~ftc_pin.sim.diagnosis.DiagnoserState`):
-:func:`accommodate` inverts a loss of effectiveness or bias and says what drives the ESO;
-:func:`decouple` takes a dead joint's coupling out of the law's model. Both run inside the
-step skeleton (``ftc_pin.sim.steps``).
+(carried in the diagnoser's parameters, :mod:`ftc_pin.sim.diagnosis`, whose per-joint state
+rows ``ROW_KIND``, ``ROW_ALPHA``, ``ROW_BIAS`` it reads): :func:`accommodate` inverts a loss of
+effectiveness or bias and says what drives the ESO; :func:`decouple` takes a dead joint's
+coupling out of the law's model. Both run inside the step skeleton (``ftc_pin.sim.steps``).
 """
 
 from __future__ import annotations
@@ -16,7 +15,9 @@ from ftc_pin.sim.diagnosis import (
     FLOAT,
     LOCK,
     LOE,
-    diagnoser_state,
+    ROW_ALPHA,
+    ROW_BIAS,
+    ROW_KIND,
     effectiveness,
 )
 
@@ -24,8 +25,6 @@ from ftc_pin.sim.diagnosis import (
 @njit(cache=True)
 def accommodate(p, st, u, limits, u_obs):
     """The accommodated command (in place) and the torque the ESO is driven with (u_obs).
-
-    ``st``: the diagnoser's (ROWS, nv) block (:func:`~ftc_pin.sim.diagnosis.diagnoser_state`).
 
     A joint classified loss of effectiveness or bias (``accommodate_effectiveness``):
     u ← clip((u − ũ̂)/α̂, ±u_m) with α̂ clipped to [α_min, 1] (never above 1: a command is never
@@ -36,11 +35,10 @@ def accommodate(p, st, u, limits, u_obs):
     dead joint's real motion and books no phantom disturbance on its neighbours through M⁻¹.
     Otherwise u_obs = u.
     """
-    named = diagnoser_state(st)
     for i in range(u.shape[0]):
-        kind = named.kind[i]
-        a = effectiveness(named.fit_a[i])            # α̂ within [0, 1]
-        b = named.fit_b[i]
+        kind = st[ROW_KIND, i]
+        a = effectiveness(st[ROW_ALPHA, i])          # α̂ within [0, 1]
+        b = st[ROW_BIAS, i]
         if p.accommodate_effectiveness and (kind == LOE or kind == BIAS):
             a = a if a > p.min_alpha else p.min_alpha
             x = (u[i] - b) / a

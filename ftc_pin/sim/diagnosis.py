@@ -118,96 +118,20 @@ HEALTHY, PENDING, LOE, BIAS, LOCK, FLOAT, HARD_OVER = 0, 1, 2, 3, 4, 5, 6
 KIND_NAMES = {PENDING: "pending", LOE: "loss_of_effectiveness", BIAS: "bias",
               LOCK: "lock_in_place", FLOAT: "float", HARD_OVER: "hard_over"}
 
-class DiagnoserState(NamedTuple):
-    """The diagnoser's memory, by name: each field a view of one row of its (ROWS, nv) block.
-
-    The block (:attr:`DiagnosisPack.state`) is what the packs carry and what a run updates in
-    place; :func:`diagnoser_state` names its rows (views, no copy), which is how every kernel
-    reads and writes it. Per joint i:
-
-    Attributes:
-        r: the momentum residual r_i [N·m].
-        integral: its integral term.
-        p0: the generalised momentum (M q̇)_i at the start.
-        beta: β_i = (Cᵀ q̇ − G − τ_F − J_linᵀ F)_i at the last step.
-        u_sent: sat(u_{k−1}), the command held over the last step [N·m].
-        u_bar: the command through the residual's filter [N·m].
-        phi_bar: the payload regressor φ_i through the filter.
-        fit_a, fit_b: the fault fit α̂ − 1 and ũ̂ [N·m].
-        p_aa, p_ab, p_bb: the fit's covariance.
-        kind: the kind code (HEALTHY, PENDING, LOE, …).
-        t_detect: when the alarm started [s] (NaN: none).
-        t_clear: since when the fit looks healthy (or the deviation gone) [s] (−1: not).
-        crossings: consecutive steps above the threshold.
-        switch: consecutive steps the fit names another kind.
-        v_bar: the velocity through the filter [rad/s].
-        phi: the payload regressor through the filter, J̇ q̇ left out.
-        rho_prev: the last innovation ρ.
-        fit_a_decided, fit_b_decided: the fit as the kind was decided.
-        jac_prev: the end-effector linear Jacobian at the last step, rows x, y, z (3, nv).
-        short_a, short_b, short_x: the fit, and the command it met, as a short fault stood.
-        u_before: about what the joint delivered before the alarm [N·m].
-        t_decide: when the kind was decided [s].
-        m_hat: the payload estimate m̂ [kg] (entry 0).
-        p_m: its RLS covariance (entry 0).
-        started: 1 once the residual has started (entry 0).
-    """
-
-    r: np.ndarray
-    integral: np.ndarray
-    p0: np.ndarray
-    beta: np.ndarray
-    u_sent: np.ndarray
-    u_bar: np.ndarray
-    phi_bar: np.ndarray
-    fit_a: np.ndarray
-    fit_b: np.ndarray
-    p_aa: np.ndarray
-    p_ab: np.ndarray
-    p_bb: np.ndarray
-    kind: np.ndarray
-    t_detect: np.ndarray
-    t_clear: np.ndarray
-    crossings: np.ndarray
-    switch: np.ndarray
-    v_bar: np.ndarray
-    phi: np.ndarray
-    rho_prev: np.ndarray
-    fit_a_decided: np.ndarray
-    fit_b_decided: np.ndarray
-    jac_prev: np.ndarray
-    short_a: np.ndarray
-    short_b: np.ndarray
-    short_x: np.ndarray
-    u_before: np.ndarray
-    t_decide: np.ndarray
-    m_hat: np.ndarray
-    p_m: np.ndarray
-    started: np.ndarray
-
-
-#: rows of the block: the per-joint fields one row each (jac_prev three), then m̂, P_m, started
-ROWS = 33
-#: the rows the accommodation's tests set by hand: the kind code, α̂ − 1, ũ̂
-ROW_KIND, ROW_ALPHA, ROW_BIAS = 12, 7, 8
-
-
-@njit(cache=True)
-def diagnoser_state(block):
-    """The named view (:class:`DiagnoserState`) of a diagnoser's (ROWS, nv) block."""
-    return DiagnoserState(block[0], block[1], block[2], block[3], block[4], block[5], block[6],
-                          block[7], block[8], block[9], block[10], block[11], block[12],
-                          block[13], block[14], block[15], block[16], block[17], block[18],
-                          block[19], block[20], block[21], block[22:25], block[25], block[26],
-                          block[27], block[28], block[29], block[30, 0:1], block[31, 0:1],
-                          block[32, 0:1])
-
-
+# rows of the per-joint state (ROWS, nv)
+_R, _I, _P0, _BETA, _UPREV, _UBAR, _PHIBAR, _TA, _TB, _PAA, _PAB, _PBB, _KIND, _TDET, \
+    _CLEAR, _COUNT, _SWITCH, _VBAR, _PHI, _RPREV, _TAC, _TBC, _JPX, _JPY, _JPZ, _SA, _SB, _SX, \
+    _UPRE, _TDEC = range(30)
+ROWS = 30
+#: the rows the accommodation reads (:mod:`ftc_pin.sim.accommodation`): the kind code, α̂ − 1, ũ̂
+ROW_KIND, ROW_ALPHA, ROW_BIAS = _KIND, _TA, _TB
 #: the fault fit's prior standard deviation of α − 1 (dimensionless) and of ũ as a fraction of
 #: u_m; the deviation's noise is σ = ``fit_noise`` u_m. Every scale is the joint's own u_m, so
 #: a wrist of 28 N·m is fitted as a shoulder of 150 N·m is (scale-free)
 PRIOR_A = 0.1
 PRIOR_B = 0.05
+# entries of the scalar state (4,): m̂, its RLS P, started
+_M, _PM, _STARTED = range(3)
 
 
 @dataclass(frozen=True)
@@ -331,8 +255,8 @@ class DiagnosisPack(NamedTuple):
 
     Attributes:
         params: :class:`DiagnosisParams`.
-        state: the diagnoser's memory, a (ROWS, nv) block updated in place, read and written by
-            name through :func:`diagnoser_state` (:class:`DiagnoserState`).
+        state: per-joint state (ROWS, nv), updated in place.
+        scalars: [m̂ (kg), its RLS P, started], updated in place.
         gravity: the world gravity vector (3,) [m/s²] (the payload regressor J_linᵀ g).
         jac: scratch (3, nv) for the end-effector Jacobian.
         work: scratch (3, max(nv, 3)): rows 0 and 1 per joint, row 2 also a 3-vector (J̇ q̇,
@@ -342,6 +266,7 @@ class DiagnosisPack(NamedTuple):
 
     params: DiagnosisParams
     state: np.ndarray
+    scalars: np.ndarray
     gravity: np.ndarray
     jac: np.ndarray
     work: np.ndarray
@@ -353,11 +278,10 @@ def diagnosis_pack(settings: DiagnosisSettings, nv: int, dt: float, gravity,
                    accommodate_lost: bool = False) -> DiagnosisPack:
     """A fresh :class:`DiagnosisPack` for one run."""
     state = np.zeros((ROWS, nv))
-    named = diagnoser_state.py_func(state)
-    named.t_detect[:] = np.nan
-    named.t_clear[:] = -1.0
+    state[_TDET] = np.nan
+    state[_CLEAR] = -1.0
     return DiagnosisPack(settings.params(dt, accommodate_effectiveness, accommodate_lost),
-                         state, np.ascontiguousarray(gravity, dtype=float),
+                         state, np.zeros(3), np.ascontiguousarray(gravity, dtype=float),
                          np.zeros((3, nv)), np.zeros((3, max(nv, 3))),
                          np.zeros(nv, dtype=np.bool_))
 
@@ -390,11 +314,11 @@ def deconvolve(previous, now, gain):
 @njit(cache=True)
 def _fit_prior(st, i, limit):
     """Joint i's fault fit back to "healthy" with its prior covariance (module constants)."""
-    st.fit_a[i] = 0.0
-    st.fit_b[i] = 0.0
-    st.p_aa[i] = PRIOR_A * PRIOR_A
-    st.p_ab[i] = 0.0
-    st.p_bb[i] = (PRIOR_B * limit) ** 2
+    st[_TA, i] = 0.0
+    st[_TB, i] = 0.0
+    st[_PAA, i] = PRIOR_A * PRIOR_A
+    st[_PAB, i] = 0.0
+    st[_PBB, i] = (PRIOR_B * limit) ** 2
 
 
 @njit(cache=True)
@@ -405,7 +329,7 @@ def _delivered_tolerance(st, i, x, floor):
     standard deviations of the fit's delivered torque at command x, √([x 1] P [x 1]ᵀ) — a short
     fault's fit is looser than a long one's.
     """
-    var = x * x * st.p_aa[i] + 2.0 * x * st.p_ab[i] + st.p_bb[i]
+    var = x * x * st[_PAA, i] + 2.0 * x * st[_PAB, i] + st[_PBB, i]
     return 2.0 * floor + 3.0 * np.sqrt(var if var > 0.0 else 0.0)
 
 
@@ -472,28 +396,13 @@ def decide_kind(alpha, b, x, pre, thr, limit, dead, unit, tol):
     return LOE
 
 
-class JointTick(NamedTuple):
-    """Joint i in the diagnoser's step (:func:`diagnosis_step`).
-
-    t_k and dt [s], the innovation ρ, the last step's deviation δ, the threshold and u_m [N·m].
-    """
-
-    i: int
-    t: float
-    dt: float
-    rho: float
-    delta: float
-    thr: float
-    limit: float
-
-
 @njit(cache=True)
 def diagnosis_step(diag, tick, v, io, env):
     """One step of the diagnoser at t_k (module docstring), before the command of step k.
 
     Args:
         diag: the :class:`DiagnosisPack`; ``diag.jac`` holds the controller model's end-effector
-            linear Jacobian at q_k, ``u_sent`` of its state the command sat(u_{k−1}) held over
+            linear Jacobian at q_k, ``UPREV`` of its state the command sat(u_{k−1}) held over
             the last step (:func:`remember_sent`). Its state and ``dead`` are written.
         tick: the step's k, t_k and dt (:class:`~ftc_pin.sim.steps.Tick`).
         v: the measured velocity v_k, shape (nv,).
@@ -502,11 +411,72 @@ def diagnosis_step(diag, tick, v, io, env):
         env: the known inputs (:class:`~ftc_pin.sim.steps.Environment`): friction, the
             end-effector force and its window, the limits u_m.
     """
-    p, jac, dead, limits = diag.params, diag.jac, diag.dead, env.limits
-    st = diagnoser_state(diag.state)
+    p, st, sc, gravity, jac, work, dead = (diag.params, diag.state, diag.scalars, diag.gravity,
+                                           diag.jac, diag.work, diag.dead)
     t, dt = tick.t, tick.dt
+    M, C, G = io.M, io.C, io.G
+    force_on = in_window(env.force_window, t)
+    force, fv, fc, limits = env.force, env.fv, env.fc, env.limits
+    r_out, kind_out, alpha_out, bias_out = io.residual, io.kind, io.alpha_hat, io.bias_hat
     nv = v.shape[0]
-    _residual(p, st, diag, tick, v, io, env)
+    beta = work[0]
+    phi = work[1]
+    known_part(v, M, C, G, jac, force_on, force, fv, fc, beta)
+    # φ = J_linᵀ (g − J̇ q̇), J̇ q̇ from the Jacobian's change over the last step
+    drift = work[2]
+    for c in range(3):
+        s = 0.0
+        if sc[_STARTED] != 0.0:
+            for j in range(nv):
+                s += (jac[c, j] - st[_JPX + c, j]) * v[j]
+            s /= dt
+        drift[c] = s
+    for i in range(nv):
+        phi[i] = (jac[0, i] * (gravity[0] - drift[0]) + jac[1, i] * (gravity[1] - drift[1])
+                  + jac[2, i] * (gravity[2] - drift[2]))
+    for c in range(3):
+        for j in range(nv):
+            st[_JPX + c, j] = jac[c, j]
+    gain = p.k_o * dt
+    if sc[_STARTED] == 0.0:
+        for i in range(nv):
+            s = 0.0
+            for j in range(nv):
+                s += M[i, j] * v[j]
+            st[_P0, i] = s
+            st[_I, i] = 0.0
+            st[_R, i] = 0.0
+            st[_BETA, i] = beta[i]
+            st[_PHIBAR, i] = 0.0
+            st[_VBAR, i] = v[i]
+            st[_UBAR, i] = 0.0
+            st[_PAA, i] = 1.0
+            st[_PBB, i] = 1.0
+        sc[_M] = 0.0
+        sc[_PM] = 1.0
+        sc[_STARTED] = 1.0
+    else:
+        for i in range(nv):
+            s = 0.0
+            for j in range(nv):
+                s += M[i, j] * v[j]
+            st[_I, i] += (st[_UPREV, i] + 0.5 * (st[_BETA, i] + beta[i]) + st[_R, i]) * dt
+            st[_R, i] = p.k_o * (s - st[_P0, i] - st[_I, i])
+            st[_BETA, i] = beta[i]
+            st[_UBAR, i] += gain * (st[_UPREV, i] - st[_UBAR, i])
+            st[_PHIBAR, i] += gain * (phi[i] - st[_PHIBAR, i])
+    # the payload's regressor through the residual's filter: J_linᵀ (g − J ā), ā = K_O (q̇ − q̇̄)
+    # (a first-order filter's view of q̈; J̇ q̇ left out)
+    acc = work[2]
+    for c in range(3):
+        s = 0.0
+        for j in range(nv):
+            s += jac[c, j] * p.k_o * (v[j] - st[_VBAR, j])
+        acc[c] = s
+    for i in range(nv):
+        st[_PHI, i] = st[_PHIBAR, i] - (jac[0, i] * acc[0] + jac[1, i] * acc[1]
+                                        + jac[2, i] * acc[2])
+        st[_VBAR, i] += gain * (v[i] - st[_VBAR, i])
     # the payload's centripetal part (J̇ q̇, not modelled) bounded: m̂ ‖J‖_F ‖q̇‖² per unit lever
     jf = 0.0
     for c in range(3):
@@ -521,273 +491,165 @@ def diagnosis_step(diag, tick, v, io, env):
         num = 0.0
         den = 0.0
         for i in range(nv):
-            if st.kind[i] == HEALTHY:
-                num += st.phi[i] * (st.r[i] - st.m_hat[0] * st.phi[i])
-                den += st.phi[i] * st.phi[i]
-        pm = st.p_m[0] / p.lam_payload
+            if st[_KIND, i] == HEALTHY:
+                num += st[_PHI, i] * (st[_R, i] - sc[_M] * st[_PHI, i])
+                den += st[_PHI, i] * st[_PHI, i]
+        pm = sc[_PM] / p.lam_payload
         d1 = 1.0 + pm * den
         pm = pm / d1 if (d1 > 1e-9 and d1 < 1e300) else 1.0
-        st.p_m[0] = pm
-        m = st.m_hat[0] + pm * num
-        st.m_hat[0] = m if m > 0.0 else 0.0
-    gain = p.k_o * dt
+        sc[_PM] = pm
+        m = sc[_M] + pm * num
+        sc[_M] = m if m > 0.0 else 0.0
     for i in range(nv):
-        rho = st.r[i] - st.m_hat[0] * st.phi[i]
+        rho = st[_R, i] - sc[_M] * st[_PHI, i]
         # the deviation of the last step, unfiltered: the observer's own equation solved for it,
         # δ_{k-1} = ρ_{k-1} + (ρ_k − ρ_{k-1}) / (K_O dt), paired with the command then held
-        delta = deconvolve(st.rho_prev[i], rho, gain)
-        st.rho_prev[i] = rho
+        delta = deconvolve(st[_RPREV, i], rho, gain)
+        st[_RPREV, i] = rho
+        g1 = 0.0
+        g2 = 0.0
+        err = 0.0
+        x = st[_UPREV, i]
+        noise2 = (p.fit_noise * limits[i]) ** 2
         lever = np.sqrt(jac[0, i] * jac[0, i] + jac[1, i] * jac[1, i] + jac[2, i] * jac[2, i])
         thr = (p.floor * limits[i] + p.velocity * abs(v[i])
-               + st.m_hat[0] * (p.payload_share * abs(st.phi[i]) + centripetal * lever))
-        j = JointTick(i, t, dt, rho, delta, thr, limits[i])
-        kind = _detect(p, st, j)
-        g1, g2, err = _fit(p, st, j, kind)
-        if kind != HEALTHY:
-            kind, alpha, b = _decide(p, st, j, kind, g1, g2, err)
-            kind = _clearing(p, st, j, kind, alpha, b)
-        st.kind[i] = kind
-        dead[i] = p.accommodate_lost and (kind == LOCK or kind == FLOAT)
-        io.residual[i] = rho
-        io.kind[i] = kind
-        io.alpha_hat[i] = effectiveness(st.fit_a[i]) if kind != HEALTHY else 1.0
-        io.bias_hat[i] = st.fit_b[i] if kind != HEALTHY else 0.0
-
-
-@njit(cache=True)
-def _residual(p, st, diag, tick, v, io, env):
-    """The momentum residual r (its integral, its start), its filters and the payload regressor."""
-    gravity, jac, work = diag.gravity, diag.jac, diag.work
-    dt = tick.dt
-    M, C, G = io.M, io.C, io.G
-    force_on = in_window(env.force_window, tick.t)
-    force, fv, fc = env.force, env.fv, env.fc
-    nv = v.shape[0]
-    beta = work[0]
-    phi = work[1]
-    known_part(v, M, C, G, jac, force_on, force, fv, fc, beta)
-    # φ = J_linᵀ (g − J̇ q̇), J̇ q̇ from the Jacobian's change over the last step
-    drift = work[2]
-    for c in range(3):
-        s = 0.0
-        if st.started[0] != 0.0:
-            for j in range(nv):
-                s += (jac[c, j] - st.jac_prev[c, j]) * v[j]
-            s /= dt
-        drift[c] = s
-    for i in range(nv):
-        phi[i] = (jac[0, i] * (gravity[0] - drift[0]) + jac[1, i] * (gravity[1] - drift[1])
-                  + jac[2, i] * (gravity[2] - drift[2]))
-    for c in range(3):
-        for j in range(nv):
-            st.jac_prev[c, j] = jac[c, j]
-    gain = p.k_o * dt
-    if st.started[0] == 0.0:
-        for i in range(nv):
-            s = 0.0
-            for j in range(nv):
-                s += M[i, j] * v[j]
-            st.p0[i] = s
-            st.integral[i] = 0.0
-            st.r[i] = 0.0
-            st.beta[i] = beta[i]
-            st.phi_bar[i] = 0.0
-            st.v_bar[i] = v[i]
-            st.u_bar[i] = 0.0
-            st.p_aa[i] = 1.0
-            st.p_bb[i] = 1.0
-        st.m_hat[0] = 0.0
-        st.p_m[0] = 1.0
-        st.started[0] = 1.0
-    else:
-        for i in range(nv):
-            s = 0.0
-            for j in range(nv):
-                s += M[i, j] * v[j]
-            st.integral[i] += (st.u_sent[i] + 0.5 * (st.beta[i] + beta[i]) + st.r[i]) * dt
-            st.r[i] = p.k_o * (s - st.p0[i] - st.integral[i])
-            st.beta[i] = beta[i]
-            st.u_bar[i] += gain * (st.u_sent[i] - st.u_bar[i])
-            st.phi_bar[i] += gain * (phi[i] - st.phi_bar[i])
-    # the payload's regressor through the residual's filter: J_linᵀ (g − J ā), ā = K_O (q̇ − q̇̄)
-    # (a first-order filter's view of q̈; J̇ q̇ left out)
-    acc = work[2]
-    for c in range(3):
-        s = 0.0
-        for j in range(nv):
-            s += jac[c, j] * p.k_o * (v[j] - st.v_bar[j])
-        acc[c] = s
-    for i in range(nv):
-        st.phi[i] = st.phi_bar[i] - (jac[0, i] * acc[0] + jac[1, i] * acc[1]
-                                        + jac[2, i] * acc[2])
-        st.v_bar[i] += gain * (v[i] - st.v_bar[i])
-
-
-@njit(cache=True)
-def _detect(p, st, j):
-    """Joint j's kind after the threshold test: an alarm (PENDING) after ``confirm`` crossings."""
-    i, t, rho, thr = j.i, j.t, j.rho, j.thr
-    kind = st.kind[i]
-    if kind == HEALTHY:
-        if t >= p.settle and abs(rho) > thr:
-            if st.crossings[i] == 0.0:     # first crossing: the fit starts here
-                _fit_prior(st, i, j.limit)
-                st.u_before[i] = st.u_bar[i]      # about what it delivered before
-            st.crossings[i] += 1.0
-        else:
-            st.crossings[i] = 0.0
-        if st.crossings[i] >= p.confirm:
-            kind = PENDING
-            st.t_detect[i] = t
-            st.t_clear[i] = -1.0
-    return kind
-
-
-@njit(cache=True)
-def _fit(p, st, j, kind):
-    """The fault fit's RLS step on δ ≈ a sat(u) + b while an alarm stands; its gains and error."""
-    i, delta = j.i, j.delta
-    x = st.u_sent[i]
-    noise2 = (p.fit_noise * j.limit) ** 2
-    g1 = 0.0
-    g2 = 0.0
-    err = 0.0
-    if kind != HEALTHY or st.crossings[i] > 0.0:
-        # RLS with forgetting on δ ≈ a sat(u) + b, a = α − 1
-        paa = st.p_aa[i] / p.lam
-        pab = st.p_ab[i] / p.lam
-        pbb = st.p_bb[i] / p.lam
-        g1 = paa * x + pab
-        g2 = pab * x + pbb
-        den = noise2 + x * g1 + g2
-        if not (den > 1e-9 * noise2 and den < 1e300):  # P lost its definiteness (covariance
-            paa = PRIOR_A * PRIOR_A                            # windup over a long,
-            pab = 0.0                                          # unexcited alarm): back
-            pbb = (PRIOR_B * j.limit) ** 2                   # to the prior
-            g1 = paa * x
-            g2 = pbb
+               + sc[_M] * (p.payload_share * abs(st[_PHI, i]) + centripetal * lever))
+        kind = st[_KIND, i]
+        if kind == HEALTHY:
+            if t >= p.settle and abs(rho) > thr:
+                if st[_COUNT, i] == 0.0:     # first crossing: the fit starts here
+                    _fit_prior(st, i, limits[i])
+                    st[_UPRE, i] = st[_UBAR, i]      # about what it delivered before
+                st[_COUNT, i] += 1.0
+            else:
+                st[_COUNT, i] = 0.0
+            if st[_COUNT, i] >= p.confirm:
+                kind = PENDING
+                st[_TDET, i] = t
+                st[_CLEAR, i] = -1.0
+        if kind != HEALTHY or st[_COUNT, i] > 0.0:
+            # RLS with forgetting on δ ≈ a sat(u) + b, a = α − 1
+            paa = st[_PAA, i] / p.lam
+            pab = st[_PAB, i] / p.lam
+            pbb = st[_PBB, i] / p.lam
+            g1 = paa * x + pab
+            g2 = pab * x + pbb
             den = noise2 + x * g1 + g2
-        g1 /= den
-        g2 /= den
-        err = delta - (st.fit_a[i] * x + st.fit_b[i])
-        st.fit_a[i] += g1 * err
-        st.fit_b[i] += g2 * err
-        # P ← P − g φᵀ P  (φ = [sat(u), 1])
-        st.p_aa[i] = paa - g1 * (x * paa + pab)
-        st.p_ab[i] = pab - g1 * (x * pab + pbb)
-        st.p_bb[i] = pbb - g2 * (x * pab + pbb)
-    return g1, g2, err
+            if not (den > 1e-9 * noise2 and den < 1e300):  # P lost its definiteness (covariance
+                paa = PRIOR_A * PRIOR_A                            # windup over a long,
+                pab = 0.0                                          # unexcited alarm): back
+                pbb = (PRIOR_B * limits[i]) ** 2                   # to the prior
+                g1 = paa * x
+                g2 = pbb
+                den = noise2 + x * g1 + g2
+            g1 /= den
+            g2 /= den
+            err = delta - (st[_TA, i] * x + st[_TB, i])
+            st[_TA, i] += g1 * err
+            st[_TB, i] += g2 * err
+            # P ← P − g φᵀ P  (φ = [sat(u), 1])
+            st[_PAA, i] = paa - g1 * (x * paa + pab)
+            st[_PAB, i] = pab - g1 * (x * pab + pbb)
+            st[_PBB, i] = pbb - g2 * (x * pab + pbb)
+        if kind != HEALTHY:
+            alpha = 1.0 + st[_TA, i]
+            b = st[_TB, i]
+            waited = t - st[_TDET, i]
+            scaled = st[_PAA, i] / (PRIOR_A * PRIOR_A)
+            if kind == PENDING:                  # has the deviation gone (a short fault)?
+                if abs(delta) <= 0.5 * thr:
+                    if st[_CLEAR, i] < 0.0:          # the fit as it stood while the fault acted
+                        st[_CLEAR, i] = t
+                        st[_SA, i] = st[_TA, i] - g1 * err
+                        st[_SB, i] = st[_TB, i] - g2 * err
+                        st[_SX, i] = st[_UPREV, i]
+                else:
+                    st[_CLEAR, i] = -1.0
+            gone = kind == PENDING and st[_CLEAR, i] >= 0.0 and t - st[_CLEAR, i] >= 4.5 * dt
+            if gone:                                 # a short fault: judge it by that fit
+                alpha = 1.0 + st[_SA, i]
+                b = st[_SB, i]
+                x = st[_SX, i]                       # and the command it met
+            if kind == PENDING and ((waited >= p.window and scaled <= p.confidence)
+                                    or waited >= p.window_max or gone):
+                st[_CLEAR, i] = -1.0
+                st[_SWITCH, i] = 0.0
+                tol = _delivered_tolerance(st, i, x, p.floor * limits[i])
+                if scaled > p.confidence:
+                    # the command has not moved enough to tell α from ũ (the longest window,
+                    # or a short fault already gone): only the torque delivered at the command
+                    # is known (renamed below once the command moves, if it is a loss of
+                    # effectiveness)
+                    alpha, b = at_the_command(alpha, b, x, tol)
+                kind = decide_kind(alpha, b, x, st[_UPRE, i], thr, limits[i], p.dead, p.unit,
+                                   tol)
+                st[_TDEC, i] = t
+                if kind == HEALTHY:         # nothing left to explain: the fault has gone
+                    st[_COUNT, i] = 0.0
+                st[_TAC, i] = alpha - 1.0   # the fault as decided: (α, ũ) of that decision
+                st[_TBC, i] = b
+            elif kind == LOE or kind == BIAS:
+                # the kind follows the fit while the fault shows and the fit is confident,
+                # within window_max of the decision: a lock first read as a loss of
+                # effectiveness (the command had barely moved) is renamed once the command has
+                # moved enough to tell. Only from these two: a lock, float or hard-over is
+                # named on a deviation of its own size, and the fit passes through every α on
+                # its way back to 1 when such a fault ends. Only early: a command held
+                # constant later (saturated) leaves the fit free to drift along α x + ũ = d.
+                named = decide_kind(alpha, b, x, st[_UPRE, i], thr, limits[i], p.dead, p.unit,
+                                    _delivered_tolerance(st, i, x, p.floor * limits[i]))
+                if (abs(rho) > thr and scaled <= p.confidence and named != kind
+                        and named != HEALTHY and t - st[_TDEC, i] <= p.window_max):
+                    st[_SWITCH, i] += 1.0
+                    if st[_SWITCH, i] >= p.reclassify:
+                        kind = named
+                        st[_SWITCH, i] = 0.0
+                        st[_TAC, i] = st[_TA, i]
+                        st[_TBC, i] = b
+                else:
+                    st[_SWITCH, i] = 0.0
+            # clearing: the fit healthy again and the innovation small, for clear_time
+            if kind != PENDING and kind != HEALTHY:
+                # the fit is healthy again, or the fault as classified predicts a deviation at
+                # the present command that the residual does not show
+                predicted = st[_TAC, i] * st[_UBAR, i] + st[_TBC, i]
+                if abs(rho) <= thr and abs(predicted) > 2.0 * thr and st[_CLEAR, i] < 0.0:
+                    # the fault as classified predicts a deviation the residual does not show:
+                    # it has ended or changed — the fit starts again from "healthy" and the
+                    # kind is decided anew (the alarm stands meanwhile)
+                    _fit_prior(st, i, limits[i])
+                    st[_TAC, i] = 0.0
+                    st[_TBC, i] = 0.0
+                    st[_TDET, i] = t
+                    kind = PENDING
+                healthy = abs(rho) <= thr and abs(alpha - 1.0) < p.unit and abs(b) <= thr
+                if kind == PENDING:
+                    healthy = False
+                if healthy:
+                    if st[_CLEAR, i] < 0.0:
+                        st[_CLEAR, i] = t
+                    elif t - st[_CLEAR, i] >= p.clear_time:
+                        kind = HEALTHY
+                        st[_COUNT, i] = 0.0
+                        st[_CLEAR, i] = -1.0
+                else:
+                    st[_CLEAR, i] = -1.0
+        st[_KIND, i] = kind
+        dead[i] = p.accommodate_lost and (kind == LOCK or kind == FLOAT)
+        r_out[i] = rho
+        kind_out[i] = kind
+        alpha_out[i] = effectiveness(st[_TA, i]) if kind != HEALTHY else 1.0
+        bias_out[i] = st[_TB, i] if kind != HEALTHY else 0.0
 
 
 @njit(cache=True)
-def _decide(p, st, j, kind, g1, g2, err):
-    """An alarm's kind decided (PENDING) or renamed (LOE, BIAS); the (kind, α, ũ) it stands on."""
-    i, t, dt, rho, delta, thr = j.i, j.t, j.dt, j.rho, j.delta, j.thr
-    x = st.u_sent[i]
-    alpha = 1.0 + st.fit_a[i]
-    b = st.fit_b[i]
-    waited = t - st.t_detect[i]
-    scaled = st.p_aa[i] / (PRIOR_A * PRIOR_A)
-    if kind == PENDING:                  # has the deviation gone (a short fault)?
-        if abs(delta) <= 0.5 * thr:
-            if st.t_clear[i] < 0.0:          # the fit as it stood while the fault acted
-                st.t_clear[i] = t
-                st.short_a[i] = st.fit_a[i] - g1 * err
-                st.short_b[i] = st.fit_b[i] - g2 * err
-                st.short_x[i] = st.u_sent[i]
-        else:
-            st.t_clear[i] = -1.0
-    gone = kind == PENDING and st.t_clear[i] >= 0.0 and t - st.t_clear[i] >= 4.5 * dt
-    if gone:                                 # a short fault: judge it by that fit
-        alpha = 1.0 + st.short_a[i]
-        b = st.short_b[i]
-        x = st.short_x[i]                       # and the command it met
-    if kind == PENDING and ((waited >= p.window and scaled <= p.confidence)
-                            or waited >= p.window_max or gone):
-        st.t_clear[i] = -1.0
-        st.switch[i] = 0.0
-        tol = _delivered_tolerance(st, i, x, p.floor * j.limit)
-        if scaled > p.confidence:
-            # the command has not moved enough to tell α from ũ (the longest window,
-            # or a short fault already gone): only the torque delivered at the command
-            # is known (renamed below once the command moves, if it is a loss of
-            # effectiveness)
-            alpha, b = at_the_command(alpha, b, x, tol)
-        kind = decide_kind(alpha, b, x, st.u_before[i], thr, j.limit, p.dead, p.unit,
-                           tol)
-        st.t_decide[i] = t
-        if kind == HEALTHY:         # nothing left to explain: the fault has gone
-            st.crossings[i] = 0.0
-        st.fit_a_decided[i] = alpha - 1.0   # the fault as decided: (α, ũ) of that decision
-        st.fit_b_decided[i] = b
-    elif kind == LOE or kind == BIAS:
-        # the kind follows the fit while the fault shows and the fit is confident,
-        # within window_max of the decision: a lock first read as a loss of
-        # effectiveness (the command had barely moved) is renamed once the command has
-        # moved enough to tell. Only from these two: a lock, float or hard-over is
-        # named on a deviation of its own size, and the fit passes through every α on
-        # its way back to 1 when such a fault ends. Only early: a command held
-        # constant later (saturated) leaves the fit free to drift along α x + ũ = d.
-        named = decide_kind(alpha, b, x, st.u_before[i], thr, j.limit, p.dead, p.unit,
-                            _delivered_tolerance(st, i, x, p.floor * j.limit))
-        if (abs(rho) > thr and scaled <= p.confidence and named != kind
-                and named != HEALTHY and t - st.t_decide[i] <= p.window_max):
-            st.switch[i] += 1.0
-            if st.switch[i] >= p.reclassify:
-                kind = named
-                st.switch[i] = 0.0
-                st.fit_a_decided[i] = st.fit_a[i]
-                st.fit_b_decided[i] = b
-        else:
-            st.switch[i] = 0.0
-    return kind, alpha, b
-
-
-@njit(cache=True)
-def _clearing(p, st, j, kind, alpha, b):
-    """A decided alarm ended: the fit healthy again and the innovation small for clear_time."""
-    i, t, rho, thr = j.i, j.t, j.rho, j.thr
-    # clearing: the fit healthy again and the innovation small, for clear_time
-    if kind != PENDING and kind != HEALTHY:
-        # the fit is healthy again, or the fault as classified predicts a deviation at
-        # the present command that the residual does not show
-        predicted = st.fit_a_decided[i] * st.u_bar[i] + st.fit_b_decided[i]
-        if abs(rho) <= thr and abs(predicted) > 2.0 * thr and st.t_clear[i] < 0.0:
-            # the fault as classified predicts a deviation the residual does not show:
-            # it has ended or changed — the fit starts again from "healthy" and the
-            # kind is decided anew (the alarm stands meanwhile)
-            _fit_prior(st, i, j.limit)
-            st.fit_a_decided[i] = 0.0
-            st.fit_b_decided[i] = 0.0
-            st.t_detect[i] = t
-            kind = PENDING
-        healthy = abs(rho) <= thr and abs(alpha - 1.0) < p.unit and abs(b) <= thr
-        if kind == PENDING:
-            healthy = False
-        if healthy:
-            if st.t_clear[i] < 0.0:
-                st.t_clear[i] = t
-            elif t - st.t_clear[i] >= p.clear_time:
-                kind = HEALTHY
-                st.crossings[i] = 0.0
-                st.t_clear[i] = -1.0
-        else:
-            st.t_clear[i] = -1.0
-    return kind
-
-
-@njit(cache=True)
-def remember_sent(state, u, limits):
-    """Keep sat(u_k), the command held over the coming step, for the next residual update.
-
-    ``state``: the diagnoser's (ROWS, nv) block.
-    """
-    st = diagnoser_state(state)
+def remember_sent(st, u, limits):
+    """Keep sat(u_k), the command held over the coming step, for the next residual update."""
     for i in range(u.shape[0]):
-        st.u_sent[i] = min(max(u[i], -limits[i]), limits[i])
+        st[_UPREV, i] = min(max(u[i], -limits[i]), limits[i])
 
 
-__all__ = ["DEFAULT_DIAGNOSIS", "DiagnoserState", "DiagnosisPack", "DiagnosisParams",
-           "DiagnosisSettings", "KIND_NAMES", "ROW_ALPHA", "ROW_BIAS", "ROW_KIND",
-           "at_the_command", "decide_kind", "deconvolve", "diagnoser_state", "diagnosis_pack",
-           "diagnosis_step", "effectiveness", "known_part", "remember_sent"]
+__all__ = ["DEFAULT_DIAGNOSIS", "DiagnosisPack", "DiagnosisParams", "DiagnosisSettings",
+           "KIND_NAMES", "ROW_ALPHA", "ROW_BIAS", "ROW_KIND", "at_the_command", "decide_kind",
+           "deconvolve", "diagnosis_pack", "diagnosis_step", "effectiveness", "known_part",
+           "remember_sent"]
