@@ -133,6 +133,7 @@ def test_a_pip_installed_plugin_is_listed_and_runs(tmp_path):
     its entry point by a fresh interpreter: listed, and run in a campaign on a process pool."""
     target = tmp_path / "site"
     install = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps",
+                              "--no-build-isolation",
                               "--target", str(target), str(PLUGIN)],
                              capture_output=True, text=True)
     assert install.returncode == 0, install.stderr
