@@ -126,10 +126,11 @@ def control_input(nv: int, nq: int | None = None, **fields) -> ControlInput:
         InvalidParameter: a field name that :class:`ControlInput` has not.
     """
     nq = nv if nq is None else int(nq)
-    unknown = sorted(set(fields) - set(ControlInput._fields))
+    names = tuple(ControlInput.__annotations__)
+    unknown = sorted(set(fields) - set(names))
     if unknown:
         raise InvalidParameter(f"ControlInput has no field {', '.join(unknown)}; its fields: "
-                               + ", ".join(ControlInput._fields) + ".")
+                               + ", ".join(names) + ".")
     mu = np.zeros((3, nv))
     mu[0] = 1.0
     rest: dict[str, Any] = dict(t=0.0, dt=0.0, k=0, q=np.zeros(nq), v=np.zeros(nv),
