@@ -579,43 +579,47 @@ def controller_step(ctrl, dims, cp, env, rk, tick, y, u, saturated, diag_out):
 
 
 # The helpers compile from their own source when the skeleton is compiled (an overload whose
-# implementation is the function itself); run as Python they are plain functions.
-@overload(_derivative)
+# implementation is the function itself); run as Python they are plain functions. They are
+# inlined into the skeleton (numba's inline="always"): the packs they take (the models, the
+# controller's, the tick's) pass by value, and a call per helper per stage cost 4–15 % of a
+# step (paired A/B against the positional skeleton, UR5 and 2-link); inlined, 0.5–1 %. The
+# price is compile time: about 13 s more per law, once per machine (the disk cache).
+@overload(_derivative, inline="always")
 def _derivative_compiled(plant, ctrl, dims, env, obs, drive, ts, ys, w, out):
     return _derivative
 
 
-@overload(_rk_stages)
+@overload(_rk_stages, inline="always")
 def _rk_stages_compiled(plant, ctrl, dims, env, obs, rk, drive, y, w):
     return _rk_stages
 
 
-@overload(_observer_derivative)
+@overload(_observer_derivative, inline="always")
 def _observer_derivative_compiled(ctrl, dims, obs, ys, meas_q, vs, a, u, work, out):
     return _observer_derivative
 
 
-@overload(_remember_command)
+@overload(_remember_command, inline="always")
 def _remember_command_compiled(law, u, limits):
     return _remember_command
 
 
-@overload(_control)
+@overload(_control, inline="always")
 def _control_compiled(ctrl, dims, cp, tick, y, io):
     return _control
 
 
-@overload(control_tick)
+@overload(control_tick, inline="always")
 def _control_tick_compiled(ctrl, dims, cp, env, tick, y, io):
     return control_tick
 
 
-@overload(_net_torque)
+@overload(_net_torque, inline="always")
 def _net_torque_compiled(plant, nv, env, ts, qs, vs, tau, jac, net):
     return _net_torque
 
 
-@overload(_add)
+@overload(_add, inline="always")
 def _add_compiled(plant, dims, y, incr, h, out):
     return _add
 
