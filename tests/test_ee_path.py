@@ -252,7 +252,9 @@ def test_metrics_json_reports_the_end_effector_error_of_an_ee_path_run(arm, tmp_
     run = run_arm(arm, controllers=("ftbceso",), scenario=sc, gains=PAPER_GAINS)
     summary = write_outputs(run, arm, tmp_path, figures=False)
     worst, rms = ee_tracking_error(run["results"]["ftbceso"], arm, path, tuple(summary["window"]))
-    assert summary["ee_error"] == {"ftbceso": {"max_m": worst, "rms_m": rms}}
+    entry = summary["ee_error"]["ftbceso"]
+    assert (entry["max_m"], entry["rms_m"]) == (worst, rms)       # the same samples, the same sums
+    assert (entry["max_mm"], entry["rms_mm"]) == (worst * 1e3, rms * 1e3)
     whole, _ = ee_tracking_error(run["results"]["ftbceso"], arm, path)
     assert summary["window"] == [0.5, 1.0] and worst < whole   # the initial error left out
     assert worst < 1e-3

@@ -63,6 +63,7 @@ from ftc_pin.campaign.table import (
     METRIC_COLUMNS,
     RECOVERY_LIMIT,
 )
+from ftc_pin.campaign.task import TASK_COLUMNS, onset_draw, task_columns, task_path
 from ftc_pin.control.backstepping import PAPER_CONTROLLERS
 from ftc_pin.control.gains import GainSet
 from ftc_pin.control.recovery import Recovery, check_accommodation
@@ -227,7 +228,7 @@ class Campaign:
                                               and u[8 + nv] < sp.all_joints_share)
         joint = "all" if every else choice_draw(u[1], names)
         permanent = kind in ("lock_in_place", "float") and u[9 + nv] < sp.permanent_share
-        onset = uniform_draw(u[2], sp.fault_onset)
+        onset = onset_draw(u[2], sp.fault_onset, self.scenario)   # uniform for a sinusoid
         m = uniform_draw(u[3], sp.fault_magnitude)
         direction = 1.0 if u[4] < 0.5 else -1.0
         payload = float(choice_draw(u[5], sp.payloads))
@@ -323,7 +324,9 @@ class Campaign:
                  "force_n", "force_onset"]
                 + [f"e0_{n}" for n in self.joint_names]
                 + ["status", "diverged", "diverged_at"] + list(METRIC_COLUMNS)
-                + list(FAULT_COLUMNS) + list(DIAGNOSIS_COLUMNS) + ["error"])
+                + list(FAULT_COLUMNS) + list(DIAGNOSIS_COLUMNS)
+                + (list(TASK_COLUMNS) if task_path(self.scenario) is not None else [])
+                + ["error"])
 
     def run_samples(self, sample_ids: Sequence[int]) -> list[dict]:
         """Run samples, each with every controller; their rows.
@@ -398,9 +401,11 @@ class Campaign:
             row.update(funnel_resets=0, recovery_time=None, recovered=False,
                        lost_joints="", left_position_range="")
             row.update(FAILED_DIAGNOSIS)
+            row.update(self._task_columns(s, None))
             return row
         m = outcome.metrics.as_dict()
         row.update({k: m[k] for k in METRIC_COLUMNS})
+        row.update(self._task_columns(s, outcome.result))
         row.update(self._fault_columns(s, outcome.result))
         joints = list(self.joint_names) if s.fault_joint == "all" else [s.fault_joint]
         result = outcome.result
@@ -417,6 +422,13 @@ class Campaign:
         row.update(status=outcome.status, diverged=outcome.diverged,
                    diverged_at=outcome.diverged_at, error=outcome.message)
         return row
+
+    def _task_columns(self, s: Sample, result) -> dict:
+        """The end-effector columns and the fault's phase of a task campaign (else none)."""
+        if task_path(self.scenario) is None:
+            return {}
+        onset = None if s.fault_kind == "none" else s.fault_onset
+        return task_columns(result, self.robot.load(), self.scenario, onset)
 
     def _fault_columns(self, s: Sample, result) -> dict:
         """Funnel resets, recovery after a transient fault, lost joints, position-range exits."""

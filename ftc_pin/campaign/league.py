@@ -41,6 +41,18 @@ LEAGUE_COLUMNS = (
     ("control_effort", "∫‖u‖²", "N²m²s", "median"),
     ("torque_variation", "TV(u)", "N·m", "median"),
 )
+#: the quantities a task campaign adds (:mod:`ftc_pin.campaign.task`), after the others
+TASK_LEAGUE_COLUMNS = (
+    ("ee_rms_mm", "EE RMS", "mm", "median"), ("ee_max_mm", "EE max", "mm", "median"),
+    ("settle_worst_s", "worst settling", "s", "median"),
+    ("unsettled_rests", "unsettled rests", "per run", "mean"),
+)
+
+
+def league_columns(rows: list) -> tuple:
+    """The table's quantities: :data:`LEAGUE_COLUMNS`, and the task's when the rows have them."""
+    task = any(r.get("ee_rms_mm") not in (None, "") for r in rows)
+    return LEAGUE_COLUMNS + (TASK_LEAGUE_COLUMNS if task else ())
 
 
 def league(rows: list, controllers: Sequence[str], *, reference: str = "ftbceso",
@@ -78,7 +90,7 @@ def league(rows: list, controllers: Sequence[str], *, reference: str = "ftbceso"
                        "diverged": sum(r["status"] == "diverged" for r in rs),
                        "degenerate": sum(r["status"] == "degenerate" for r in rs),
                        "error": sum(r["status"] == "error" for r in rs)}
-        for column, label, _, how in LEAGUE_COLUMNS:
+        for column, label, _, how in league_columns(rows):
             values = np.array([run_score(r, column) for r in rs])
             if how == "mean":
                 finite = values[np.isfinite(values)]
@@ -133,8 +145,10 @@ def _fmt(x, digits=3) -> str:
 def league_markdown(table: dict, controllers: Sequence[str], *, title: str, command: str) -> str:
     """The league as a Markdown table, with the command that made it."""
     ref = table["_reference"]
-    labels = [label for _, label, _, _ in LEAGUE_COLUMNS]
-    units = {label: unit for _, label, unit, _ in LEAGUE_COLUMNS}
+    present = [col for col in LEAGUE_COLUMNS + TASK_LEAGUE_COLUMNS
+               if col[1] in table[controllers[0]]]
+    labels = [label for _, label, _, _ in present]
+    units = {label: unit for _, label, unit, _ in present}
     degenerate = any(table[c].get("degenerate") for c in controllers)   # a column when any
     head = (["controller", "ok / runs", "diverged"] + (["degenerate"] if degenerate else [])
             + [f"{lab} [{units[lab]}]" for lab in labels]
@@ -193,4 +207,5 @@ def write_league(rows: list, controllers: Sequence[str], out_dir, *, title: str,
     return table
 
 
-__all__ = ["LEAGUE_COLUMNS", "league", "league_markdown", "write_league"]
+__all__ = ["LEAGUE_COLUMNS", "TASK_LEAGUE_COLUMNS", "league", "league_columns", "league_markdown",
+           "write_league"]

@@ -338,6 +338,55 @@ def add_reference_arguments(parser) -> None:
                              "(else they are refused by name)")
 
 
+def add_task_argument(parser) -> None:
+    """--task sinusoid | pick-and-place (:mod:`ftc_pin.presets.tasks`)."""
+    from ftc_pin.presets.tasks import TASKS
+
+    parser.add_argument("--task", choices=TASKS, default=None,
+                        help="what the arm does: 'sinusoid' (default: the paper's per-joint "
+                             "sinusoids around home) or 'pick-and-place' (rest-to-rest "
+                             "straight-line end-effector moves between poses above a table, "
+                             "with pauses; end-effector error and settling in metrics.json; "
+                             "not with --paper, --reference or a --scenario [reference])")
+
+
+def checked_task(args) -> str:
+    """The --task asked for ("sinusoid" by default), refused with the options it excludes.
+
+    Called before any work: the reference must come from one place.
+
+    Raises:
+        UsageError: a task with --paper (the closed-form arm has no end-effector path), or
+            --task with --reference or a --scenario file's [reference].
+    """
+    from ftc_pin.exceptions import UsageError
+
+    task = getattr(args, "task", None)
+    if task is None:
+        return "sinusoid"
+    if getattr(args, "reference", None) is not None:
+        raise UsageError(f"--task {task} and --reference both give the reference; drop one.")
+    scenario = getattr(args, "scenario", None)
+    if scenario is not None:
+        from ftc_pin.sim.scenario_file import read_scenario_file
+
+        if "reference" in read_scenario_file(scenario):
+            raise UsageError(f"--task {task} and {scenario}'s [reference] both give the "
+                             "reference; drop --task or the file's [reference].")
+    if task != "sinusoid" and getattr(args, "paper", False):
+        raise UsageError(f"--task {task} needs an arm from --robot or --urdf; --paper is the "
+                         "paper's own setting (its sinusoid).")
+    return task
+
+
+def note_task(scenario, robot, task: str) -> None:
+    """Print the task's line (its cycles, sizes and CLIK residual) unless it is the sinusoid."""
+    if task == "pick-and-place":
+        from ftc_pin.presets.tasks import describe
+
+        print(f"{robot.name}: {describe(scenario.reference, robot)}", flush=True)
+
+
 def read_reference(args):
     """The --reference recording, read and its samples checked before any work (or None).
 

@@ -17,15 +17,18 @@ from ftc_pin.cli.args import (
     add_lock_and_ee,
     add_plant_arguments,
     add_reference_arguments,
+    add_task_argument,
     bounded_int,
     check_plant_arguments,
     check_run_memory,
+    checked_task,
     controller_list,
     finite_float,
     fractional_choice,
     max_workers,
     mujoco_options_from_args,
     nonnegative_float,
+    note_task,
     note_unreached,
     positive_float,
     positive_int,
@@ -65,6 +68,7 @@ def add_arm_arguments(p) -> None:
                         "--fault-kinds none: they are the only faults); without [[faults]] a "
                         "run has only its sampled fault")
     add_reference_arguments(p)
+    add_task_argument(p)
 
 
 def arm_from_args(args):
@@ -84,6 +88,7 @@ def arm_from_args(args):
     if args.scenario is not None:
         read_scenario_file(args.scenario)   # a missing or broken file fails before any loading
     reference = read_reference(args)
+    task = checked_task(args)
     lock = None if args.lock is None else names("--lock", args.lock)
     if args.paper:
         source = RobotSource("paper")
@@ -105,8 +110,10 @@ def arm_from_args(args):
     else:
         from ftc_pin.presets.arms import default_gains, default_scenario
 
-        scenario = default_scenario(model, duration=T, dt=args.dt, effort_limit=args.effort_limit)
+        scenario = default_scenario(model, duration=T, dt=args.dt, effort_limit=args.effort_limit,
+                                    task=task)
         gains = default_gains(model, scenario)
+        note_task(scenario, model, task)
     if args.scenario:
         scenario, gains = load_scenario_file(args.scenario, scenario, gains)
         scenario.check_joints(model)

@@ -12,11 +12,14 @@ from ftc_pin.cli.args import (
     add_lock_and_ee,
     add_plant_arguments,
     add_reference_arguments,
+    add_task_argument,
     check_plant_arguments,
     check_run_memory,
+    checked_task,
     controller_list,
     fractional_choice,
     nonnegative_float,
+    note_task,
     note_unreached,
     plant_from_args,
     positive_float,
@@ -102,6 +105,7 @@ def cmd_simulate(args) -> int:
     if args.scenario is not None:
         load_scenario_file_check(args.scenario)
     reference = read_reference(args)     # a bad file: one line, before the arm loads
+    task = checked_task(args)
     if args.paper:
         robot, scenario, gains = paper_setting(args)
     else:
@@ -111,8 +115,9 @@ def cmd_simulate(args) -> int:
         print(f"{robot.name}: effort limits from {robot.intake.effort_source}; home "
               f"{robot.intake.home_source}; controlled joints: {', '.join(robot.joint_names)}")
         scenario = default_scenario(robot, duration=args.duration, dt=args.dt,
-                                    effort_limit=args.effort_limit)
+                                    effort_limit=args.effort_limit, task=task)
         gains = default_gains(robot, scenario)
+        note_task(scenario, robot, task)
     if args.scenario:
         scenario, gains = load_scenario_file(args.scenario, scenario, gains)
         scenario.check_joints(robot)
@@ -231,6 +236,7 @@ def register(sub) -> None:
     p.add_argument("--scenario", metavar="FILE.toml",
                    help="TOML file overriding scenario and [gains] fields")
     add_reference_arguments(p)
+    add_task_argument(p)
     p.add_argument("--duration", type=positive_float, default=30.0, metavar="S",
                    help="simulated time [s] (default 30)")
     p.add_argument("--dt", type=positive_float, default=1e-3, metavar="S",

@@ -242,6 +242,38 @@ class EndEffectorPath:
         """p_d(t) for ``model`` (the offsets plus p_h), shape (n, 3) [m]."""
         return self.home_position(model) + self.offsets(t)
 
+    def rests(self, duration: float) -> list[tuple[float, float]]:
+        """The (start, end) [s] of each rest within [0, duration], in time order.
+
+        A rest is a segment between two equal waypoints, or the hold after the path's end
+        (adjacent rests merged).
+        """
+        if self.shape != "waypoints":
+            return [(self.final_time, float(duration))] if self.final_time < duration else []
+        P, T = self.points, self.times
+        rests = [(float(T[k]), float(T[k + 1])) for k in range(len(T) - 1)
+                 if np.array_equal(P[k], P[k + 1]) and T[k] < duration]
+        if T[-1] < duration:
+            rests.append((float(T[-1]), float(duration)))
+        merged: list[tuple[float, float]] = []
+        for a, b in rests:
+            if merged and a <= merged[-1][1]:
+                merged[-1] = (merged[-1][0], min(b, float(duration)))
+            else:
+                merged.append((a, min(b, float(duration))))
+        return merged
+
+    def motions(self, duration: float) -> list[tuple[float, float]]:
+        """The complement of :meth:`rests` in [0, duration]: the moves."""
+        out, t = [], 0.0
+        for a, b in self.rests(duration):
+            if a > t:
+                out.append((t, a))
+            t = b
+        if t < duration:
+            out.append((t, float(duration)))
+        return out
+
     # ------------------------------------------------------------- reference
 
     def solve(self, model) -> PathSolution:

@@ -17,7 +17,7 @@ import math
 from pathlib import Path
 
 from ftc_pin._outputs import write_text, writing_into
-from ftc_pin.control.ee_path import EndEffectorPath, ee_tracking_error
+from ftc_pin.control.ee_path import EndEffectorPath
 from ftc_pin.control.gains import GainSet
 from ftc_pin.control.recovery import Recovery
 from ftc_pin.presets.arms import default_gains, default_scenario
@@ -25,6 +25,7 @@ from ftc_pin.sim.fault_metrics import lost_joints
 from ftc_pin.sim.metrics import result_warnings, run_metrics
 from ftc_pin.sim.scenario import Scenario
 from ftc_pin.sim.simulator import simulate
+from ftc_pin.sim.task_metrics import task_metrics
 
 logger = logging.getLogger(__name__)
 
@@ -147,17 +148,20 @@ def controller_summary(result, scenario: Scenario) -> dict:
 
 
 def ee_error_summary(results: dict, robot, path: EndEffectorPath, window) -> dict:
-    """metrics.json's ``ee_error``: per controller ‖p(q(t)) − p_d(t)‖ max and RMS [m].
+    """metrics.json's ``ee_error``: per controller ‖p(q(t)) − p_d(t)‖ max and RMS [m], and more.
 
     Over the metrics ``window`` (t0, t1) [s], as ISE and IAE, so the scenario's initial
     tracking error is not counted; the run's finite samples only (a diverged run up to its
-    divergence); null when none.
+    divergence); null when none. Beside ``max_m`` and ``rms_m``, the task metrics of
+    :func:`~ftc_pin.sim.task_metrics.task_metrics` (mm: RMS, max, at each waypoint; the
+    settling time at each rest [s]).
     """
     out = {}
     for kind, result in results.items():
-        worst, rms = ee_tracking_error(result, robot, path, window)
+        metrics = task_metrics(result, robot, path, window)
+        worst, rms = metrics.max_m, metrics.rms_m
         out[kind] = {"max_m": worst if math.isfinite(worst) else None,
-                     "rms_m": rms if math.isfinite(rms) else None}
+                     "rms_m": rms if math.isfinite(rms) else None, **metrics.as_dict()}
     return out
 
 
@@ -220,7 +224,33 @@ def summary_table(summary: dict) -> str:
                         "(outside the nominal funnel for the last second)")
                      + (f", saturated {100 * m['saturated_fraction']:.0f} % of the run"
                         if m.get("warnings") else ""))
-    return "\n".join(lines + diagnosis_lines(summary))
+    return "\n".join(lines + ee_lines(summary) + diagnosis_lines(summary))
+
+
+def ee_lines(summary: dict) -> list[str]:
+    """The end-effector block of :func:`summary_table` (a path's run only; else none)."""
+    ee = summary.get("ee_error")
+    if not ee:
+        return []
+
+    def mm(x) -> str:
+        return "—" if x is None else f"{x:.3g}"
+
+    band = next(iter(ee.values())).get("band_mm")
+    lines = [f"end-effector on its path, window {summary['window'][0]:g}–"
+             f"{summary['window'][1]:g} s (settled: within {band:g} mm to the rest's end)",
+             f"{'controller':10s}{'RMS [mm]':>10s}{'max [mm]':>10s}{'worst waypoint [mm]':>21s}"
+             f"{'settled rests':>15s}{'worst settling [s]':>20s}"]
+    for kind, m in ee.items():
+        points = [x for x in m.get("waypoint_mm", []) if x is not None]
+        settling = m.get("settling_s", [])
+        done = [x for x in settling if x is not None]
+        worst = "—" if not settling else "not settled" if len(done) < len(settling) \
+            else f"{max(done):.3g}"
+        lines.append(f"{kind:10s}{mm(m.get('rms_mm')):>10s}{mm(m.get('max_mm')):>10s}"
+                     f"{mm(max(points) if points else None):>21s}"
+                     f"{f'{len(done)}/{len(settling)}':>15s}{worst:>20s}")
+    return lines
 
 
 def diverged(summary: dict) -> list[str]:

@@ -90,6 +90,7 @@ from ftc_pin.control.funnel import Funnel
 from ftc_pin.control.gains import GainSet
 from ftc_pin.control.recovery import DEFAULT_RECOVERY
 from ftc_pin.control.reference import SinusoidReference, bound
+from ftc_pin.exceptions import InvalidParameter
 from ftc_pin.model.units import units_of
 from ftc_pin.plant.actuators import BiasFault, LossOfEffectiveness, Saturation
 from ftc_pin.plant.disturbances import ExternalForce, Friction
@@ -237,7 +238,8 @@ def initial_errors(model, reference: SinusoidReference, initial_error: float) ->
 
 
 def default_scenario(model, *, duration: float = 30.0, dt: float = 1e-3,
-                     effort_limit: float | None = None, initial_error: float = 0.1) -> Scenario:
+                     effort_limit: float | None = None, initial_error: float = 0.1,
+                     task: str = "sinusoid") -> Scenario:
     """The paper's four stages scaled to ``model`` (see the module docstring).
 
     Args:
@@ -248,7 +250,18 @@ def default_scenario(model, *, duration: float = 30.0, dt: float = 1e-3,
             (needed when the URDF has none).
         initial_error: e1(0) on every revolute joint [rad]; a prismatic joint's is at most a
             third of its amplitude [m] (:func:`initial_errors`).
+        task: ``"sinusoid"`` (the paper's per-joint sinusoids around home) or
+            ``"pick-and-place"`` (:func:`~ftc_pin.presets.tasks.pick_and_place`, with the same
+            initial tracking error, stages, faults, friction and force).
+
+    Raises:
+        InvalidParameter: an unknown task; the pick-and-place task's own refusals
+            (:func:`~ftc_pin.presets.tasks.pick_and_place`).
     """
+    from ftc_pin.presets.tasks import TASKS, pick_and_place
+
+    if task not in TASKS:
+        raise InvalidParameter(f"unknown task {task!r}; choose from {', '.join(TASKS)}.")
     saturation = Saturation(effort_limit) if effort_limit is not None else Saturation()
     u_m = saturation.resolve(model)
     inertia = np.diag(model.mass_matrix(np.asarray(model.home)))
@@ -263,7 +276,7 @@ def default_scenario(model, *, duration: float = 30.0, dt: float = 1e-3,
     with np.errstate(divide="ignore"):
         caps = np.where(jx > 1e-9, PAPER_ACCELERATION["force_torque"] * inertia / jx, np.inf)
     force = min(force, float(caps.min()))
-    return Scenario(
+    scenario = Scenario(
         duration=duration, dt=dt, integrator="ode3", reference=reference,
         initial_offset=offset0, initial_velocity=np.zeros(model.nv),
         faults=(LossOfEffectiveness(onset=15.0, effectiveness=0.6, inclusive=False),
@@ -272,6 +285,9 @@ def default_scenario(model, *, duration: float = 30.0, dt: float = 1e-3,
         friction=Friction(viscous=viscous, coulomb=coulomb),
         external_force=ExternalForce(force=(force, 0.0, 0.0), onset=10.0),
         stages=PAPER_STAGES, metrics_window=(min(2.0, 0.5 * duration), duration))
+    if task == "pick-and-place":
+        return scenario.tracking(pick_and_place(model, duration))
+    return scenario
 
 
 
