@@ -331,6 +331,23 @@ def _cases() -> list[Case]:
                     (*sim, "--scenario", File("file.toml", '[reference]\nkind = "file"\n'),
                      "--out", Tmp("o")), needle=("needs path",)))
 
+    # --- task presets (--task): one source of the reference, an arm that can do the task
+    for name, argv, needle in (
+            ("with-paper", ("simulate", "--paper", "--task", "pick-and-place"),
+             "needs an arm from --robot or --urdf"),
+            ("with-reference", (*sim, "--task", "pick-and-place", "--reference",
+                                rec("t.csv", "0,0,0\n1,0,0.1\n")), "both give the reference"),
+            ("with-toml-reference", (*sim, "--task", "sinusoid", "--scenario",
+                                     File("ref.toml", "[reference]\namplitude = 0.1\n")),
+             "both give the reference"),
+            ("unknown", (*sim, "--task", "welding"), "invalid choice"),
+            ("one-direction", ("simulate", "--robot", "double_pendulum", "--duration", "0.05",
+                               "--task", "pick-and-place"), "at least two directions"),
+            ("campaign-with-paper", ("campaign", "--paper", "--runs", "1", "--task",
+                                     "pick-and-place"), "needs an arm from --robot or --urdf")):
+        out.append(Case(f"task:{name}", "task", (*argv, "--out", Tmp("o")), needle=(needle,),
+                        tags={"absent": ("o",)}))
+
     # --- output paths (all refused before any simulation runs)
     out += [
         Case("path:simulate-out-file", "path", (*sim, "--out", File("taken.txt", "x")),

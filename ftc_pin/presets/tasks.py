@@ -110,7 +110,8 @@ def task_directions(model) -> tuple[np.ndarray, np.ndarray]:
     basis = U[:, :s.size][:, s > _WELL * max(float(s.max()), 1e-12)]   # (3, r)
     if basis.shape[1] < 2:
         raise InvalidReference(f"the pick-and-place task needs an end-effector that can move in "
-                               f"at least two directions at home; {model.name}'s can move in "
+                               f"at least two directions at home; {model.name}'s moves well "
+                               f"(singular values of J at least 1/10 of the largest) in "
                                f"{basis.shape[1]}: use --task sinusoid.")
 
     def project(d: np.ndarray) -> np.ndarray:
