@@ -29,6 +29,9 @@ _EXPORTS = {
     "MujocoPlant": "ftc_pin.plant.mujoco_plant",
     "ObserverGains": "ftc_pin.control.observer",
     "ControllerStepper": "ftc_pin.sim.stepper",
+    "DesiredState": "ftc_pin.sim.stepper",
+    "PickAndPlace": "ftc_pin.presets.tasks",
+    "pick_and_place": "ftc_pin.presets.tasks",
     "Campaign": "ftc_pin.campaign.campaign",
     "run_campaign": "ftc_pin.campaign.run",
     "register_controller": "ftc_pin.control.registry",
@@ -96,4 +99,5 @@ if TYPE_CHECKING:   # for type checkers and IDEs: the same names, eagerly
     from ftc_pin.sim.result import SimResult  # noqa: F401
     from ftc_pin.sim.scenario import Scenario, paper_scenario  # noqa: F401
     from ftc_pin.sim.simulator import simulate  # noqa: F401
-    from ftc_pin.sim.stepper import ControllerStepper  # noqa: F401
+    from ftc_pin.presets.tasks import PickAndPlace, pick_and_place  # noqa: F401
+    from ftc_pin.sim.stepper import ControllerStepper, DesiredState  # noqa: F401

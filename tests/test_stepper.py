@@ -169,3 +169,52 @@ def test_accommodation_without_the_diagnoser_is_refused(sampled_run, two_link_ur
         ControllerStepper(controller, scenario, engine="python",
                           diagnosis=DiagnosisSettings(enabled=False))
     assert "DiagnosisSettings(enabled=False)" in _one_line(info)
+
+
+@pytest.mark.parametrize("engine", ["compiled", "python"])
+def test_a_reference_given_at_each_call_is_the_reference_followed(sampled_run, engine):
+    """desired=… at every call gives the commands of the stepper built on that reference."""
+    from ftc_pin.sim.simulator import tabulate_reference
+    from ftc_pin.sim.stepper import DesiredState
+
+    controller, scenario, result = sampled_run
+    model = controller.model
+    hold = ftc_pin.WaypointReference(points=[[0.0, 0.0], [0.2, -0.1]], times=[0.0, 0.5])
+    built = ControllerStepper(controller, scenario, engine=engine, reference=hold)
+    called = ControllerStepper(controller, scenario, engine=engine)
+    table = tabulate_reference(scenario.tracking(hold), model, scenario.times())
+    u_built, u_called = [], []
+    for k, (t, q, v) in enumerate(zip(result.t, result.q, result.v)):
+        u_built.append(built.step(t, q, v))
+        u_called.append(called.step(t, q, v, desired=DesiredState(table.q[k], table.v[k],
+                                                                  table.a[k])))
+    assert np.array_equal(np.array(u_built), np.array(u_called))
+    assert not np.array_equal(np.array(u_built), result.u)     # not the scenario's reference
+
+
+def test_the_stepper_on_a_reference_object_matches_the_simulator_on_it(sampled_run):
+    controller, scenario, _ = sampled_run
+    path = ftc_pin.WaypointReference(points=[[0.0, 0.0], [0.2, -0.1]], times=[0.0, 0.5])
+    run = ftc_pin.simulate(controller, scenario.tracking(path), observer="sampled")
+    stepper = ControllerStepper(controller, scenario, reference=path)
+    u = np.array([stepper.step(t, q, v) for t, q, v in zip(run.t, run.q, run.v)])
+    assert np.array_equal(u, run.u)
+
+
+def test_a_bad_desired_state_is_one_line_and_nothing_advances(sampled_run):
+    from ftc_pin.sim.stepper import DesiredState
+
+    controller, scenario, result = sampled_run
+    stepper = ControllerStepper(controller, scenario)
+    q, v = result.q[0], result.v[0]
+    good = DesiredState(np.zeros(2), np.zeros(2), np.zeros(2))
+    with pytest.raises(InvalidType, match="DesiredState"):
+        stepper.step(0.0, q, v, desired=(np.zeros(2), np.zeros(2), np.zeros(2)))
+    with pytest.raises(InvalidParameter, match="desired.v must have 2 entries"):
+        stepper.step(0.0, q, v, desired=good._replace(v=np.zeros(3)))
+    with pytest.raises(InvalidParameter, match="desired.a must be finite"):
+        stepper.step(0.0, q, v, desired=good._replace(a=[0.0, np.nan]))
+    with pytest.raises(InvalidType, match="desired.q must be 2 numbers"):
+        stepper.step(0.0, q, v, desired=good._replace(q="up"))
+    first = stepper.step(0.0, q, v, desired=good)         # t = 0 is still the next call
+    assert np.all(np.isfinite(first))

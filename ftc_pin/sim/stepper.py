@@ -16,7 +16,11 @@ it sees the configuration of the last call, held, as any digital controller must
 bit for bit (``tests/test_stepper.py``).
 
 The reference is the scenario's, tabulated on its grid t_k = k·dt exactly as the simulator
-tabulates it; ``step`` must be called at t = k·dt, k = 0, 1, 2, … up to the scenario's
+tabulates it (``reference=`` replaces it with any reference object: a recorded trajectory, an
+end-effector path, waypoints), or the caller's own at each call: ``step(t, q, v,
+desired=DesiredState(q_d, v_d, a_d))`` (a planner's or a teleoperator's set-point, checked for
+its shapes, finiteness and each continuous joint's unit circle; the scenario's reference is
+then not used at that step). ``step`` must be called at t = k·dt, k = 0, 1, 2, … up to the scenario's
 duration, one period after the last call (each call advances the ESO by one period dt: build
 the scenario with dt equal to the loop's period). Checked: another time — off the grid, not
 finite, repeated, going back or skipping periods — is refused in one line, and nothing advances.
@@ -36,7 +40,7 @@ from __future__ import annotations
 
 import logging
 import math
-from typing import Any, Callable
+from typing import Any, Callable, NamedTuple
 
 import numpy as np
 
@@ -80,6 +84,20 @@ from ftc_pin.sim.steps import (
 
 logger = logging.getLogger(__name__)
 
+
+class DesiredState(NamedTuple):
+    """The reference at one call of :meth:`ControllerStepper.step`, given by the caller's loop.
+
+    Attributes:
+        q: desired configuration q_d, shape (nq,) (a continuous joint as (cos θ, sin θ)).
+        v: desired velocity v_d, shape (nv,) [rad/s or m/s].
+        a: desired acceleration a_d, shape (nv,) [rad/s² or m/s²].
+    """
+
+    q: Any
+    v: Any
+    a: Any
+
 #: how far the norm of a continuous joint's (cos θ, sin θ) may be from 1 [1] (a float32
 #: reading is within 1e-7): farther, the pair is refused; within it, put on the unit circle
 UNIT_TOLERANCE = 1e-6
@@ -109,6 +127,9 @@ class ControllerStepper:
         engine: "compiled" (default when the kernel builds) or "python" (the same source).
         diagnosis: the fault diagnoser's :class:`~ftc_pin.sim.diagnosis.DiagnosisSettings`
             (``enabled=False``: none).
+        reference: any reference object (a :class:`~ftc_pin.control.reference.Reference`:
+            recorded, waypoints, an end-effector path, …) to follow instead of the scenario's;
+            None: the scenario's.
 
     Attributes:
         dt: the control period [s].
@@ -116,7 +137,7 @@ class ControllerStepper:
     """
 
     def __init__(self, controller: Controller, scenario: Scenario, *, engine: str = "auto",
-                 diagnosis: DiagnosisSettings = DEFAULT_DIAGNOSIS):
+                 diagnosis: DiagnosisSettings = DEFAULT_DIAGNOSIS, reference=None):
         if not isinstance(controller, Controller):
             raise InvalidType("ControllerStepper needs a controller built for an arm, e.g. "
                               f"PAPER_GAINS.controller('ftbceso', arm); got {type(controller).__name__}.")
@@ -128,6 +149,8 @@ class ControllerStepper:
             raise InvalidType(f"diagnosis must be a DiagnosisSettings, got "
                               f"{type(diagnosis).__name__}.")
         check_accommodation(controller.recovery.accommodates, diagnosis.enabled, API_SWITCHES)
+        if reference is not None:
+            scenario = scenario.tracking(reference)
         self._diagnosis_settings = diagnosis
         model = controller.model
         self.controller = controller
@@ -236,12 +259,16 @@ class ControllerStepper:
                 q[s + 1] /= norm
         return q
 
-    def step(self, t: float, q, v) -> np.ndarray:
+    def step(self, t: float, q, v, desired: DesiredState | None = None) -> np.ndarray:
         """The command u [N·m], shape (nv,), for the measured q (nq,) and v (nv,) at t = k·dt.
+
+        ``desired``: the reference at this call (:class:`DesiredState`); None: the scenario's
+        (or the stepper's ``reference``) at t.
 
         Raises:
             InvalidParameter: t off the grid, beyond the reference, not after the last call's
-                or more than one period after it; q or v of the wrong size or not finite.
+                or more than one period after it; q or v (or ``desired``'s q, v, a) of the
+                wrong size or not finite.
             InvalidState: t not finite; a continuous joint's (cos, sin) off the unit circle.
             SimulationDiverged: the law's command is not finite.
         """
@@ -256,19 +283,21 @@ class ControllerStepper:
             raise InvalidParameter(f"step(t={t!r}): the measured q and v must be finite, got "
                                    f"q={q.tolist()}, v={v.tolist()}; check the sensor reading.")
         q = self._configuration(t, q)
+        ref = self._reference
+        q_d, v_d, a_d = ((ref.q[k], ref.v[k], ref.a[k]) if desired is None
+                         else self._desired(t, desired))
         y = self._y
         if self._law is None:             # the first call: ESO at (q, v, 0), as the simulator
             x1, x2, x3 = self.controller.observer.initial_state(q, v)
-            e0 = self.controller.tracking_error(q, self._reference.q[k])
+            e0 = self.controller.tracking_error(q, q_d)
             state = np.ascontiguousarray(self.controller.initial_law_state(e0, v), dtype=float)
             self._law = writable(LawPack(self.controller.law_params, state, np.zeros(model.nv)))
             y[:] = layout.pack(q, x1, v, x2, x3)
         y[layout.q] = q
         y[layout.v] = v
-        ref = self._reference
         args = (self._model, self._dims, self._law, self._switches, self._observer, self._env,
-                self._funnel, self._rk, self._diag, k, float(ref.times[k]), self.dt, ref.q[k],
-                ref.v[k], ref.a[k], y, self._y_next, self._u, self._saturated, self._diag_out)
+                self._funnel, self._rk, self._diag, k, float(ref.times[k]), self.dt, q_d,
+                v_d, a_d, y, self._y_next, self._u, self._saturated, self._diag_out)
         try:
             status, events, reset = self._tick(args)
         except ControllerFailed as exc:
@@ -292,6 +321,29 @@ class ControllerStepper:
                                      {"q": np.array2string(q, precision=4),
                                       "v": np.array2string(v, precision=4)})
         return self._u.copy()
+
+    def _desired(self, t: float, desired) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The caller's (q_d, v_d, a_d), checked: shapes, finite, continuous joints on the circle."""
+        model = self.controller.model
+        if not isinstance(desired, DesiredState):
+            raise InvalidType(f"step(desired=...) must be a DesiredState(q, v, a), got "
+                              f"{type(desired).__name__}.")
+        parts = []
+        for name, value, size in (("q", desired.q, model.nq), ("v", desired.v, model.nv),
+                                  ("a", desired.a, model.nv)):
+            try:
+                arr = np.array(value, dtype=float).reshape(-1)
+            except (TypeError, ValueError):
+                raise InvalidType(f"step(t={t!r}): desired.{name} must be {size} numbers, got "
+                                  f"{value!r}.") from None
+            if arr.shape != (size,):
+                raise InvalidParameter(f"step(t={t!r}): desired.{name} must have {size} entries, "
+                                       f"got {arr.size}.")
+            if not np.all(np.isfinite(arr)):
+                raise InvalidParameter(f"step(t={t!r}): desired.{name} must be finite, got "
+                                       f"{arr.tolist()}; check the planner's output.")
+            parts.append(arr)
+        return self._configuration(t, parts[0]), parts[1], parts[2]
 
     def _tick(self, args):
         """One control tick of the skeleton: (status, funnel events, observer reset)."""
