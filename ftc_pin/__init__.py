@@ -94,10 +94,10 @@ if TYPE_CHECKING:   # for type checkers and IDEs: the same names, eagerly
     from ftc_pin.model.two_link import TwoLinkParameters, TwoLinkPointMass  # noqa: F401
     from ftc_pin.plant.mujoco_plant import MujocoOptions, MujocoPlant  # noqa: F401
     from ftc_pin.presets.paper import PAPER_GAINS  # noqa: F401
+    from ftc_pin.presets.tasks import PickAndPlace, pick_and_place  # noqa: F401
     from ftc_pin.resources import two_link_urdf, urdf_dir  # noqa: F401
     from ftc_pin.sim.metrics import run_metrics  # noqa: F401
     from ftc_pin.sim.result import SimResult  # noqa: F401
     from ftc_pin.sim.scenario import Scenario, paper_scenario  # noqa: F401
     from ftc_pin.sim.simulator import simulate  # noqa: F401
-    from ftc_pin.presets.tasks import PickAndPlace, pick_and_place  # noqa: F401
     from ftc_pin.sim.stepper import ControllerStepper, DesiredState  # noqa: F401
