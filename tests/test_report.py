@@ -261,3 +261,69 @@ def test_the_page_in_a_real_browser(campaign_copy, tmp_path, capsys):
     leaving = [u for u in requested if u.startswith(("http:", "https:", "ws:", "wss:"))]
     assert leaving == [], leaving
     assert (tmp_path / "report.png").stat().st_size > 10_000
+
+
+@pytest.fixture(scope="module")
+def survey_dir(tmp_path_factory):
+    """A two-arm survey's folder, as ``ftc-pin survey`` writes it."""
+    from ftc_pin.resources import two_link_urdf
+
+    out = tmp_path_factory.mktemp("report") / "survey"
+    assert main(["survey", str(two_link_urdf()), "ur5", "--duration", "1", "--out", str(out),
+                 "-q"]) == 0
+    return out
+
+
+@pytest.mark.slow
+def test_the_report_of_a_survey(survey_dir, tmp_path, capsys):
+    folder = shutil.copytree(survey_dir, tmp_path / "survey")
+    rc, _, err = _cli(["report", folder], capsys)
+    assert rc == 0 and err == []
+    html = (folder / "report.html").read_text()
+    rows = list(read_csv_rows(folder / "survey.csv"))
+    assert html.count('<tr data-source="') == len(rows) == 2
+    for row in rows:
+        assert f">{row['arm']}<" in html and f"{float(row['ise_ftbceso']):.4g}" in html
+    assert html.count("data:image/png;base64,") == len(list(folder.glob("*.png")))
+    with (folder / "survey.csv").open("a") as fh:      # a row added by hand: refused
+        fh.write("fake,mine,1,1,0,urdf,0,0,0,0,0,ok\n")
+    rc, _, err = _cli(["report", "--force", folder], capsys)
+    assert rc == 2 and len(err) == 1 and "survey.csv" in err[0]
+
+
+def read_csv_rows(path):
+    import csv
+
+    with open(path, newline="") as fh:
+        yield from csv.DictReader(fh)
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_the_survey_page_in_a_real_browser(survey_dir, tmp_path, capsys):
+    """The survey's page offline in headless Chromium: no console error, its image decoded, the
+    source filter leaving the rows of one source, a header click sorting a column."""
+    from ftc_pin.render.browser import Chromium
+
+    folder = shutil.copytree(survey_dir, tmp_path / "survey")
+    assert _cli(["report", folder], capsys)[0] == 0
+    with Chromium((1280, 1000), 60.0, network_log=True) as browser:
+        browser.set_offline()
+        browser.open((folder / "report.html").resolve().as_uri(),
+                     "document.readyState === 'complete'")
+        severe = [e for e in browser.driver.get_log("browser") if e.get("level") == "SEVERE"]
+        widths = browser.evaluate("Array.from(document.images).map(i => i.naturalWidth)")
+        shown = "document.querySelectorAll('#survey-1 tbody tr:not([hidden])').length"
+        before = browser.evaluate(shown)
+        browser.evaluate("(() => { const s = document.getElementById('f-source-1');"
+                         " s.value = 'example-robot-data'; s.dispatchEvent(new Event('change'));"
+                         " return 1; })()")
+        after = browser.evaluate(shown)
+        sources = browser.evaluate("Array.from(document.querySelectorAll('#survey-1 tbody "
+                                   "tr:not([hidden])')).map(r => r.dataset.source)")
+        browser.driver.save_screenshot(str(tmp_path / "survey.png"))
+        requested = browser.requested_urls()
+    assert severe == [], severe
+    assert widths and all(w > 0 for w in widths)
+    assert (before, after, sources) == (2, 1, ["example-robot-data"])
+    assert not [u for u in requested if u.startswith(("http:", "https:", "ws:", "wss:"))]

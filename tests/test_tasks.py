@@ -187,3 +187,25 @@ def test_a_task_campaign_has_the_end_effector_columns_and_league(ur5, tmp_path):
     table = league(rows, ["ftbceso", "bc"])
     assert table["ftbceso"]["EE RMS"] == pytest.approx(
         float(np.median([r["ee_rms_mm"] for r in rows if r["controller"] == "ftbceso"])))
+
+
+@pytest.mark.slow
+def test_simulate_with_the_task_writes_the_end_effector_metrics_and_page(tmp_path, capsys):
+    import json
+
+    from ftc_pin.cli.app import main
+
+    out = tmp_path / "pp"
+    assert main(["simulate", "--robot", "ur5", "--task", "pick-and-place", "--duration", "4",
+                 "--controller", "bc,ftbceso", "--out", str(out), "-q"]) == 0
+    printed = capsys.readouterr().out
+    assert "task: pick-and-place, 1 cycle(s)" in printed
+    assert "end-effector on its path" in printed and "settled rests" in printed
+    ee = json.loads((out / "metrics.json").read_text())["ee_error"]
+    assert set(ee) == {"bc", "ftbceso"}
+    for entry in ee.values():
+        assert entry["rms_mm"] == pytest.approx(entry["rms_m"] * 1e3)
+        assert len(entry["settling_s"]) == len(entry["rests"]) >= 1
+    assert ee["ftbceso"]["rms_mm"] < ee["bc"]["rms_mm"]
+    html = (out / "report.html").read_text()
+    assert "EE RMS [mm]" in html and f"{ee['ftbceso']['rms_mm']:.4g}" in html

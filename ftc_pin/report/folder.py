@@ -1,7 +1,8 @@
 """What a result folder holds, read back and verified, for a report page.
 
-Two kinds of folder are read: a **campaign** (``runs.csv``, ``league.json``, ``campaign.json``
-and its figures) and a **simulate** run (``metrics.json`` and its figures). Every file the page
+Three kinds of folder are read: a **campaign** (``runs.csv``, ``league.json``, ``campaign.json``
+and its figures), a **simulate** run (``metrics.json`` and its figures) and a **survey**
+(``ftc-pin survey``'s tables, ``STEM.csv``: one row per arm, with its source and status). Every file the page
 shows must be vouched for by the folder's manifest as ftc_pin wrote it
 (:func:`ftc_pin._outputs.unchanged_since_written`): a file edited by hand, or one ftc_pin never
 wrote, is refused in one line naming it, so no number on the page is one the run did not make.
@@ -10,6 +11,7 @@ wrote, is refused in one line naming it, so no number on the page is one the run
 from __future__ import annotations
 
 import base64
+import csv
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,7 +23,9 @@ from ftc_pin.provenance import PROVENANCE_FILE, read_provenance, record_for
 
 #: the page's own file, in the folder it reports on
 REPORT_FILE = "report.html"
-CAMPAIGN, SIMULATE = "campaign", "simulate"
+CAMPAIGN, SIMULATE, SURVEY = "campaign", "simulate", "survey"
+#: the columns that make a CSV a survey's table (one row per arm)
+SURVEY_COLUMNS = ("arm", "source", "status")
 
 
 @dataclass(frozen=True)
@@ -53,6 +57,7 @@ class ResultFolder:
         rows: a campaign's runs (``read_table``), or ().
         campaign: a campaign's ``campaign.json`` ``campaign`` table, or {}.
         metrics: a simulate run's ``metrics.json``, or {}.
+        tables: a survey's tables: (file name, header, rows as lists of strings) each.
     """
 
     path: Path
@@ -65,6 +70,7 @@ class ResultFolder:
     rows: tuple
     campaign: dict
     metrics: dict
+    tables: tuple = ()
 
 
 def verified(path: Path) -> Path:
@@ -137,6 +143,28 @@ def read_folder(path) -> ResultFolder:
         title = f"{metrics.get('robot', folder.name)}: {names} for {metrics.get('duration')} s"
         return ResultFolder(folder, SIMULATE, title, _command(folder / "metrics.json"),
                             tuple(records), _figures(folder), {}, (), {}, metrics)
-    raise ResultFileError(f"{folder} holds neither runs.csv (a campaign) nor metrics.json (a "
-                          f"simulate run); give the --out folder of one of those commands "
-                          f"(its {PROVENANCE_FILE} names what wrote it).")
+    tables = survey_tables(folder)
+    if tables:
+        arms = sum(len(rows) for _, _, rows in tables)
+        title = f"survey: {arms} rows in {', '.join(name for name, _, _ in tables)}"
+        return ResultFolder(folder, SURVEY, title, _command(folder / tables[0][0]),
+                            tuple(records), _figures(folder), {}, (), {}, {}, tables)
+    raise ResultFileError(f"{folder} holds neither runs.csv (a campaign), metrics.json (a "
+                          f"simulate run) nor a survey's table; give the --out folder of one of "
+                          f"those commands (its {PROVENANCE_FILE} names what wrote it).")
+
+
+def survey_tables(folder: Path) -> tuple:
+    """The folder's survey tables: each CSV whose header has :data:`SURVEY_COLUMNS`, verified."""
+    out = []
+    for path in sorted(folder.glob("*.csv")):
+        try:
+            with path.open(newline="", encoding="utf-8") as fh:
+                rows = list(csv.reader(fh))
+        except (OSError, UnicodeDecodeError, csv.Error):
+            continue                     # not a table of ftc_pin's: not this kind
+        if not rows or not all(c in rows[0] for c in SURVEY_COLUMNS):
+            continue
+        verified(path)
+        out.append((path.name, tuple(rows[0]), tuple(tuple(r) for r in rows[1:])))
+    return tuple(out)

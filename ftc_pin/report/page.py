@@ -8,7 +8,9 @@ script (sorting a table by a column, filtering the runs) are inline, so it opens
 A campaign's page: the league with each median's 95 % bootstrap interval and the paired tests
 against the reference (:mod:`ftc_pin.campaign.intervals`), sortable; every figure; every run
 with its fault and metrics, filterable by controller, fault kind and status, with the command
-that reruns it. A simulate run's page: its metrics per controller and its figures.
+that reruns it. A simulate run's page: its metrics per controller (and the end-effector's on a
+path) and its figures. A survey's page: each table, sortable and filterable by source and
+status, and its figures.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ import numpy as np
 
 from ftc_pin._outputs import write_text, writing_into
 from ftc_pin.campaign.intervals import LEVEL, league_uncertainty, quantile_with_losses, run_score
-from ftc_pin.report.folder import CAMPAIGN, REPORT_FILE, ResultFolder, read_folder
+from ftc_pin.report.folder import CAMPAIGN, REPORT_FILE, SURVEY, ResultFolder, read_folder
 
 #: the runs table's columns: (row key, header, unit)
 RUN_COLUMNS = (("sample", "sample", ""), ("controller", "controller", ""),
@@ -33,6 +35,12 @@ RUN_COLUMNS = (("sample", "sample", ""), ("controller", "controller", ""),
                ("max_abs_error", "max |e|", "rad"), ("funnel_violations", "funnel exits", ""),
                ("saturation_time", "saturated", "s"), ("recovery_time", "recovery", "s"),
                ("diag_detected", "diagnosed", ""), ("diag_delay", "delay", "s"))
+#: the runs table's columns of a task campaign (campaign/task.py), after the others
+TASK_RUN_COLUMNS = (("fault_phase", "phase", ""), ("ee_rms_mm", "EE RMS", "mm"),
+                    ("ee_max_mm", "EE max", "mm"), ("settle_worst_s", "worst settling", "s"))
+#: a simulate run's end-effector columns, when it followed a path (metrics.json ``ee_error``)
+EE_COLUMNS = (("rms_mm", "EE RMS", "mm"), ("max_mm", "EE max", "mm"),
+              ("unsettled", "unsettled rests", ""))
 #: a simulate run's metrics table: (metrics key, header, unit); ISE and IAE are the paper's
 #: (56)-(57), sums over the samples (sim/metrics.py), so rad² and rad, not integrals
 SIMULATE_COLUMNS = (("status", "status", ""), ("ise", "ISE", "rad²"), ("iae", "IAE", "rad"),
@@ -112,13 +120,41 @@ def _league(folder: ResultFolder) -> tuple[list[dict], str]:
     return out, reference
 
 
+def run_columns(rows) -> tuple:
+    """The runs table's columns: :data:`RUN_COLUMNS`, and the task's when the rows have them."""
+    task = any(r.get("ee_rms_mm") not in (None, "") for r in rows)
+    return RUN_COLUMNS + (TASK_RUN_COLUMNS if task else ())
+
+
 def _runs(folder: ResultFolder) -> list[dict]:
     out = []
+    columns = run_columns(folder.rows)
     for r in folder.rows:
         out.append({"controller": r["controller"], "fault": r["fault_kind"],
                     "status": r["status"], "error": r.get("error") or "",
-                    "cells": [cell(r.get(key)) for key, _, _ in RUN_COLUMNS],
+                    "cells": [cell(r.get(key)) for key, _, _ in columns],
                     "rerun": rerun_command(folder.command, int(r["sample"]))})
+    return out
+
+
+def _number_or_text(text: str):
+    """A CSV field as a number where it is one (so the survey's columns sort as numbers)."""
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def _survey(folder: ResultFolder) -> list[dict]:
+    """Each survey table: its name, header and rows (cells, source and status for filtering)."""
+    out = []
+    for name, header, rows in folder.tables:
+        source, status = header.index("source"), header.index("status")
+        out.append({"name": name, "header": header,
+                    "sources": sorted({r[source] for r in rows}),
+                    "statuses": sorted({r[status].split(":")[0] for r in rows}),
+                    "rows": [{"source": r[source], "status": r[status].split(":")[0],
+                              "cells": [cell(_number_or_text(x)) for x in r]} for r in rows]})
     return out
 
 
@@ -127,20 +163,25 @@ def context(folder: ResultFolder) -> dict:
     base = {"folder": folder, "kind": folder.kind, "title": folder.title,
             "command": folder.command, "figures": folder.figures, "level": LEVEL,
             "record": folder.records[-1] if folder.records else {}}
+    if folder.kind == SURVEY:
+        return {**base, "surveys": _survey(folder), "robot": {}}
     if folder.kind == CAMPAIGN:
         league, reference = _league(folder)
         runs = _runs(folder)
         return {**base, "league": league, "reference": reference, "runs": runs,
-                "run_headers": [(h, u) for _, h, u in RUN_COLUMNS],
+                "run_headers": [(h, u) for _, h, u in run_columns(folder.rows)],
                 "controllers": sorted({r["controller"] for r in runs}),
                 "faults": sorted({r["fault"] for r in runs}),
                 "statuses": sorted({r["status"] for r in runs}),
                 "robot": folder.campaign.get("robot", {})}
-    rows = [{"controller": name, "cells": [cell(name)] + [cell(m.get(k)) for k, _, _ in
-                                                            SIMULATE_COLUMNS]}
+    ee = folder.metrics.get("ee_error") or {}
+    extra = EE_COLUMNS if ee else ()
+    rows = [{"controller": name, "cells": [cell(name)]
+             + [cell(m.get(k)) for k, _, _ in SIMULATE_COLUMNS]
+             + [cell(ee.get(name, {}).get(k)) for k, _, _ in extra]}
             for name, m in folder.metrics.get("controllers", {}).items()]
     return {**base, "metrics_rows": rows,
-            "metric_headers": [(h, u) for _, h, u in SIMULATE_COLUMNS],
+            "metric_headers": [(h, u) for _, h, u in SIMULATE_COLUMNS + extra],
             "robot": {"name": folder.metrics.get("robot")}}
 
 
