@@ -90,6 +90,17 @@ def test_cli_tune_writes_loadable_gains(tmp_path):
     summary = json.loads(out.with_suffix(".json").read_text())
     assert summary["controller"] == "bc" and summary["gains"] == gains.as_dict()
     assert summary["objective"] <= summary["base_objective"]
+    assert "tuned on" not in out.read_text()         # the paper's own reference: nothing to add
+
+
+@pytest.mark.slow
+def test_gains_tuned_on_a_task_say_so(tmp_path):
+    """The TOML's comment names the task the gains were tuned on (the file holds gains only)."""
+    out = tmp_path / "g.toml"
+    assert main(["tune", "--robot", "ur5", "--task", "pick-and-place", "--duration", "0.3",
+                 "--controller", "bc", "--generations", "1", "--popsize", "1", "--out",
+                 str(out), "--quiet"]) == 0
+    assert "the task they were tuned on: --task pick-and-place" in out.read_text()
 
 
 @pytest.mark.parametrize("kwargs, needle", [

@@ -76,7 +76,7 @@ def _cmd_single(args) -> int:
                f"seed {args.seed}\nobjective J = {result.objective!r} (ISE {ise!r} rad²); "
                f"start gains: J = {result.base_objective!r} (ISE {base_ise!r} rad²)\n"
                f"{result.evaluations} runs in {result.wall_time:.1f} s. Load with "
-               f"--scenario {toml_path.name}")
+               f"--scenario {toml_path.name}{_followed(args)}")
     with folder:
         path = write_gains_toml(result.gains, toml_path, comment)
         write_text(json_path, json.dumps(result.summary(), indent=2, default=str))
@@ -85,6 +85,15 @@ def _cmd_single(args) -> int:
           f"runs in {result.wall_time:.1f} s")
     print(f"wrote {path} (and {json_path.name})")
     return 0
+
+
+def _followed(args) -> str:
+    """The options naming the reference the gains were tuned on, for the TOML's comment."""
+    if getattr(args, "reference", None):
+        return f" and the reference they were tuned on: --reference {args.reference}"
+    if getattr(args, "task", None):
+        return f" and the task they were tuned on: --task {args.task}"
+    return ""
 
 
 def _cmd_compare(args) -> int:
