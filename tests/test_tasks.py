@@ -184,6 +184,13 @@ def test_a_task_campaign_has_the_end_effector_columns_and_league(ur5, tmp_path):
             row["ee_rms_mm"]
         assert row["fault_phase"] == ("" if row["fault_kind"] == "none"
                                       else fault_phase(row["fault_onset"], scenario))
+    from ftc_pin.campaign.table import read_table, write_rows
+
+    write_rows(tmp_path / "runs.csv", campaign.columns(), rows, header=True)
+    back = read_table(tmp_path / "runs.csv", campaign.columns())     # every row, typed
+    assert len(back) == len(rows)
+    assert [r["fault_phase"] for r in back] == [r["fault_phase"] for r in rows]
+    assert [r["ee_rms_mm"] for r in back] == pytest.approx([r["ee_rms_mm"] for r in rows])
     table = league(rows, ["ftbceso", "bc"])
     assert table["ftbceso"]["EE RMS"] == pytest.approx(
         float(np.median([r["ee_rms_mm"] for r in rows if r["controller"] == "ftbceso"])))

@@ -42,7 +42,7 @@ DIAGNOSIS_COLUMNS = SCORE_COLUMNS
 INT_COLUMNS = {"sample", "seed", "funnel_violations", "funnel_violation_samples", "funnel_resets",
                "diag_false_alarms"}
 STR_COLUMNS = {"controller", "fault_kind", "fault_joint", "status", "error", "lost_joints",
-               "left_position_range", "diag_joints", "diag_kind"}
+               "left_position_range", "diag_joints", "diag_kind", "fault_phase"}
 BOOL_COLUMNS = {"diverged", "permanent", "recovered", "diag_detected", "diag_isolated",
                 "diag_kind_ok", "diag_kind_equivalent"}
 #: a diagnosis row of a run that could not start
