@@ -99,6 +99,18 @@ def git_state(outputs=None) -> tuple[str | None, bool | None]:
     return head.strip(), any(not (skip and path.startswith(skip)) for path in changed)
 
 
+def project_path(path) -> str:
+    """``path`` as a result file names it: relative to the project's root when inside it.
+
+    A result published from one machine must not carry that machine's folders; a path outside
+    the project (a user's own URDF) is kept as given.
+    """
+    try:
+        return Path(path).resolve().relative_to(_SOURCE_ROOT).as_posix()
+    except ValueError:
+        return str(path)
+
+
 def command_line(argv: Iterable[str] | None = None) -> str:
     """The command that is running, as a user would type it.
 

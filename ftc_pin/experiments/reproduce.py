@@ -32,7 +32,7 @@ from ftc_pin.experiments.paper_report import (
     studies_markdown,
 )
 from ftc_pin.presets.paper import PAPER_GAINS, PAPER_GAINS_LAW, PAPER_TABLE3, paper_robot
-from ftc_pin.provenance import PROVENANCE_FILE, environment, write_provenance
+from ftc_pin.provenance import PROVENANCE_FILE, environment, project_path, write_provenance
 from ftc_pin.sim.metrics import FIDELITY_SETTLE
 from ftc_pin.sim.plots import write_paper_figures
 from ftc_pin.sim.scenario import paper_scenario
@@ -118,7 +118,7 @@ def _reproduce(out: Path, gains, progress, figures, snapshots, engine, extension
     metrics = table3(results, scenario.metrics_window, stage_starts)
     summary = {
         "robot": robot.name,
-        "urdf": str(robot.urdf_path),
+        "urdf": project_path(robot.urdf_path),
         "joint_names": list(robot.joint_names),
         "window": list(scenario.metrics_window),
         "dt": scenario.dt,
