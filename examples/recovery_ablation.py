@@ -9,7 +9,7 @@ float of joint 2) with every mechanism on, with each one off, and with the twins
 and prints max |e1| over the last 10 s [rad] ("inf": the run diverged) and, in brackets, the
 time from the fault's end until e1 is back inside the nominal funnel for good [s], and writes
 the table as ``ablation.csv`` (with ``provenance.json``) into ``--out``; last, the table in
-Markdown with its provenance line, as README.md and docs/recovery.md quote it.
+Markdown with its provenance line, as docs/results/fault_tolerance.md and docs/recovery.md quote it.
 """
 
 from __future__ import annotations

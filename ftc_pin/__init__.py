@@ -2,7 +2,7 @@
 
 The pieces most users need are re-exported here and imported on first use (PEP 562), so that
 ``import ftc_pin.exceptions`` or ``import ftc_pin._validation`` loads neither Pinocchio nor
-numba; see the README for the map of modules.
+numba; docs/architecture.md is the map of modules.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Output files: atomic writes and a per-folder manifest of what ftc_pin wrote there.
 
-The rule every command follows (README, "Exit codes and output files"):
+The rule every command follows (docs/cli.md, "Output files"):
 
 * **Atomic**: every file is written to a temporary file in its own folder and
   renamed into place (``os.replace``), so a failed write (a full disk, a

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from typing import Sequence
 
-#: Exit codes of the ``ftc-pin`` command line (documented in its --help and the README).
+#: Exit codes of the ``ftc-pin`` command line (documented in its --help and docs/cli.md).
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_MISSING_DEPENDENCY, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
 

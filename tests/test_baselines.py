@@ -274,7 +274,7 @@ def test_simulate_paper_runs_the_chosen_controllers(tmp_path, capsys):
 def test_ppc_keeps_the_funnel_by_the_transformation_alone(two_link_urdf_model):
     """The paper's scenario under the paper's strict law (no funnel re-initialisation): PPC,
     which uses no model and no observer, never leaves the funnel, where computed torque, with
-    the exact model, leaves it (README table: 4 exits) — and pays for it in ISE against
+    the exact model, leaves it (docs/results/baselines.md: 4 exits) — and pays for it in ISE against
     FTBCESO (it rides the funnel instead of the reference)."""
     from ftc_pin.control.baselines.ppc import XI_MAX, transformed
 

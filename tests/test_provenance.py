@@ -34,8 +34,10 @@ def _written(path, data, command="campaign"):
         write_bytes(path, data.encode() if isinstance(data, str) else data)
 #: Folders of committed results (every file in them is a result).
 RESULT_DIRS = ("results", "docs/studies", "docs/figures")
-#: Markdown files whose tables of measured numbers must each carry a provenance note.
-RESULT_DOCS = ("README.md", "docs/recovery.md")
+#: Markdown files whose tables of measured numbers must each carry a provenance note: the
+#: README, docs/recovery.md and the write-ups of docs/results/.
+RESULT_DOCS = ("README.md", "docs/recovery.md",
+               *sorted(p.relative_to(ROOT).as_posix() for p in (ROOT / "docs/results").glob("*.md")))
 NOTE = re.compile(r"Provenance: `[^`]+` — ftc_pin \S+, (commit [0-9a-f]{10}|no git commit)")
 
 
@@ -100,11 +102,11 @@ def test_every_table_of_measured_numbers_in_the_docs_carries_a_provenance_note()
     assert not bad, "tables of results without a provenance note right after them:\n" + "\n".join(bad)
 
 
-def test_readme_survey_table_is_the_committed_survey():
-    """The README's survey table is results/survey/survey.md row for row (no hand-kept copy)."""
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+def test_the_survey_write_up_table_is_the_committed_survey():
+    """docs/results/survey.md's table is results/survey/survey.md row for row (no hand-kept copy)."""
+    write_up = (ROOT / "docs/results/survey.md").read_text(encoding="utf-8")
     table = (ROOT / "results/survey/survey.md").read_text(encoding="utf-8").strip()
-    assert table in readme
+    assert table in write_up
 
 
 def test_write_record_replace_and_find(tmp_path):

@@ -88,3 +88,36 @@ def test_the_python_example_runs(tmp_path, monkeypatch):
     exec(compile(block, "README.md", "exec"), namespace)  # noqa: S102 - the README's own code
     assert namespace["result"].divergence is None
     assert (tmp_path / "ftbceso.npz").is_file()
+
+
+#: A Markdown link or image, ``[text](target)`` / ``![alt](target)``; the target up to a space or ")".
+LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)\)")
+
+
+def _pages() -> list[Path]:
+    return [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+
+
+def test_every_relative_link_in_the_readme_and_docs_resolves():
+    """Each relative link or image of README.md and docs/**/*.md names a file or folder that
+    exists (its #anchor aside), so a moved page or figure cannot leave a dead link behind."""
+    dead = []
+    for page in _pages():
+        text = re.sub(r"```.*?```", "", page.read_text(encoding="utf-8"), flags=re.DOTALL)
+        for target in LINK.findall(text):
+            if re.match(r"[a-z][a-z0-9+.-]*:", target) or target.startswith("#"):
+                continue        # a URL (https:, mailto:) or an anchor on the same page
+            path = (page.parent / target.split("#", 1)[0]).resolve()
+            if not path.exists():
+                dead.append(f"{page.relative_to(ROOT)}: {target}")
+    assert not dead, "links to nothing:\n" + "\n".join(dead)
+
+
+def test_the_readme_starts_a_newcomer_briefly():
+    """README.md stays a start, not a results report: at most 120 lines, a working Python
+    example (the block test_the_python_example_runs runs) opening by line 40, and the results
+    one link away (docs/results/)."""
+    lines = (ROOT / "README.md").read_text(encoding="utf-8").splitlines()
+    assert len(lines) <= 120, len(lines)
+    assert lines.index("```python") + 1 <= 40
+    assert any("](docs/results/README.md)" in line for line in lines)

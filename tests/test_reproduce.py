@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -269,19 +270,39 @@ def test_provenance_covers_every_output(paper_run):
         assert rec["settings"]["law"] == "strict" and rec["command"]
 
 
-def test_readme_table3_rows_are_todays_reproduction(paper_run):
-    """The README's Table 3 and extension rows equal this run's ISE/IAE [deg] (to their 0.1)."""
-    from pathlib import Path
+#: The published reproduction (``ftc-pin publish`` of ``reproduce``'s metrics.json) and the
+#: write-up whose Table 3 rows quote it.
+PUBLISHED = Path(__file__).resolve().parents[1] / "results" / "paper" / "metrics.json"
+WRITE_UP = Path(__file__).resolve().parents[1] / "docs" / "results" / "README.md"
+ROWS = ("Table 3: the paper's law", "extension: ftc_pin's default law")
+
+
+def _table3_rows(block: dict) -> list[float]:
+    """ISE [deg²] and IAE [deg] of BC, BCESO, FTBCESO, then ISE BCESO / FTBCESO."""
+    c = block["controllers"]
+    values = [c[k][i] for i in ("ise_deg", "iae_deg") for k in KINDS]
+    return values + [c["bceso"]["ise_deg"] / c["ftbceso"]["ise_deg"]]
+
+
+def test_published_table3_is_todays_reproduction(paper_run):
+    """results/paper/metrics.json (Table 3 and the extension, with its provenance record)
+    holds this run's ISE/IAE [deg] of every controller, to round-off."""
+    from ftc_pin.provenance import record_for
 
     _, summary = paper_run
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    published = json.loads(PUBLISHED.read_text(encoding="utf-8"))
+    assert record_for(PUBLISHED)["command"].startswith("ftc-pin reproduce")
+    for fresh, kept in ((summary, published), (summary["extension"], published["extension"])):
+        assert _table3_rows(kept) == pytest.approx(_table3_rows(fresh), rel=1e-9)
+
+
+def test_written_up_table3_rows_quote_the_published_file():
+    """docs/results/README.md's Table 3 and extension rows are results/paper/metrics.json's
+    numbers as printed (to their 0.1): the write-up cannot drift from the result file."""
+    published = json.loads(PUBLISHED.read_text(encoding="utf-8"))
+    text = WRITE_UP.read_text(encoding="utf-8")
     rows = {line.split("|")[1].strip(): [float(x) for x in line.strip("|\n").split("|")[1:]]
-            for line in readme.splitlines() if line.startswith(("| Table 3: the paper's law",
-                                                                "| extension: ftc_pin's default"))}
-    assert set(rows) == {"Table 3: the paper's law", "extension: ftc_pin's default law"}
-    for label, block in (("Table 3: the paper's law", summary),
-                         ("extension: ftc_pin's default law", summary["extension"])):
-        c = block["controllers"]
-        expected = [c[k][i] for i in ("ise_deg", "iae_deg") for k in KINDS]
-        expected.append(c["bceso"]["ise_deg"] / c["ftbceso"]["ise_deg"])
-        assert rows[label] == pytest.approx(expected, abs=0.051), label
+            for line in text.splitlines() if line.startswith(tuple(f"| {r}" for r in ROWS))}
+    assert set(rows) == set(ROWS)
+    for label, block in zip(ROWS, (published, published["extension"])):
+        assert rows[label] == pytest.approx(_table3_rows(block), abs=0.051), label

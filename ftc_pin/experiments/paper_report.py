@@ -161,7 +161,7 @@ def _extension_section(summary: dict) -> list[str]:
             + ("kept" if _ordered(d, ("ise_deg", "iae_deg")) else "**not** kept") + ".")
     lines.append("- The shipped gains were not tuned for this law (see *Under which law the gains "
                  "were chosen* above); the mechanisms earn their keep under faults the paper does "
-                 "not simulate (`ftc-pin campaign`, README \"Fault tolerance\").")
+                 "not simulate (`ftc-pin campaign`, docs/results/fault_tolerance.md).")
     return lines + [""]
 
 

@@ -19,7 +19,7 @@ RMS and max joint gap to the same controller on the Pinocchio plant, and whether
 any-arm workflow.
 
 ``python examples/plant_mismatch.py`` runs it on the paper's arm, the UR5 and the Panda and
-writes the table and figure of the README's "Plant mismatch" section.
+writes the table and figure of docs/results/mujoco.md's mismatch study.
 """
 
 from __future__ import annotations
@@ -47,7 +47,7 @@ class MismatchCase:
     parity: bool = False
 
 
-#: the cases of the README's study (module docstring)
+#: the cases of the study (docs/results/mujoco.md) (module docstring)
 DEFAULT_CASES: tuple[MismatchCase, ...] = (
     MismatchCase("implicitfast", MujocoOptions(), parity=True),
     MismatchCase("rk4", MujocoOptions(integrator="rk4"), parity=True),
