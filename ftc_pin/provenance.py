@@ -111,6 +111,27 @@ def project_path(path) -> str:
         return str(path)
 
 
+def project_command(command: str, *, folder=None) -> str:
+    """``command`` as a published result shows it: no folder of the machine that ran it.
+
+    Each absolute path among its words (or after ``--option=``) is made relative to the
+    project's root when inside it (:func:`project_path`); ``folder``, the command's output
+    folder, is named by its name alone when it lies outside the project. Other words,
+    relative paths included, are kept as they are.
+    """
+    out = None if folder is None else Path(folder).resolve()
+    words = []
+    for word in command.split(" "):
+        head, eq, value = word.partition("=") if word.startswith("--") else ("", "", word)
+        if os.path.isabs(value):
+            shown = project_path(value)
+            if os.path.isabs(shown) and out is not None and Path(value).resolve() == out:
+                shown = out.name
+            word = f"{head}{eq}{shown}"
+        words.append(word)
+    return " ".join(words)
+
+
 def command_line(argv: Iterable[str] | None = None) -> str:
     """The command that is running, as a user would type it.
 

@@ -109,8 +109,8 @@ def paired_comparison(rows: list, controllers: Sequence[str], baseline: str = "b
     return out
 
 
-def fault_summary_text(rows: list, controllers: Sequence[str]) -> str:
-    """Terminal table of :func:`fault_summary`."""
+def fault_summary_text(rows: list, controllers: Sequence[str], baseline: str = "bc") -> str:
+    """Terminal table of :func:`fault_summary`, then the comparison with ``baseline``."""
     s = fault_summary(rows, controllers)
     lines = [f"{'fault kind':22s}{'controller':>10s}{'runs':>6s}{'diverged':>9s}{'success':>9s}"
              f"{'median ISE':>12s}{'p90 ISE':>12s}{'median rec. [s]':>16s}"]
@@ -123,10 +123,10 @@ def fault_summary_text(rows: list, controllers: Sequence[str]) -> str:
             lines.append(f"{kind:22s}{c:>10s}{d['runs']:6d}{d['diverged']:9d}"
                          f"{fmt(d['success_rate'], '.2f'):>9s}{fmt(d['ise_median'], '.4g'):>12s}"
                          f"{fmt(d['ise_p90'], '.4g'):>12s}{fmt(d['recovery_median'], '.3g'):>16s}")
-    if "bc" in controllers and len(controllers) > 1:
-        lines.append("paired against BC (same samples): share of samples with a lower ISE, "
-                     "median ISE ratio")
-        for c, per in paired_comparison(rows, controllers).items():
+    if baseline in controllers and len(controllers) > 1:
+        lines.append(f"paired against {baseline.upper()} (same samples): share of samples with "
+                     "a lower ISE, median ISE ratio")
+        for c, per in paired_comparison(rows, controllers, baseline=baseline).items():
             lines.append(f"  {c:8s} " + "; ".join(
                 f"{kind} {fmt(d['share_lower'], '.2f')} / {fmt(d['median_ratio'], '.3g')}"
                 for kind, d in per.items()))

@@ -20,9 +20,10 @@ import logging
 import sys
 import threading
 import time
-from typing import Callable
+from typing import Callable, Sequence
 
 from ftc_pin._progress import progress_bar
+from ftc_pin.campaign.campaign import Campaign
 from ftc_pin.exceptions import CampaignError, SchedulerUnavailable
 
 logger = logging.getLogger(__name__)
@@ -32,6 +33,36 @@ SCHEDULER_CONNECT_TIMEOUT = 4.0
 
 #: the campaign's progress bar: ``ProgressBar(total_runs)``, then ``update(n)``, ``close()``
 ProgressBar = functools.partial(progress_bar, desc="campaign", unit="run")
+
+
+def run_chunk(campaign: Campaign, sample_ids: Sequence[int]) -> list[dict]:
+    """Task function of every executor (module level: picklable): ``campaign``'s rows of the samples."""
+    return campaign.run_samples(list(sample_ids))
+
+
+def plan_chunks(sample_ids: Sequence[int], batch_size: int, workers: int) -> list[list[int]]:
+    """Split ``sample_ids`` into tasks of at most ``batch_size`` samples that shrink at the end.
+
+    Each task takes ``ceil(remaining / (2 * workers))`` samples, capped at ``batch_size``
+    (guided scheduling): full tasks while much remains, then smaller ones, the last of a
+    single sample, so that when the samples run out no worker waits for another's long task
+    (with equal tasks of 5 paper-arm samples, one worker idled up to a second at the end).
+    Every id appears once, in order.
+
+    Args:
+        sample_ids: the samples to run, in order.
+        batch_size: the most samples in one task (>= 1).
+        workers: how many workers take tasks (>= 1).
+    """
+    ids = list(sample_ids)
+    per = 2 * max(1, int(workers))
+    chunks: list[list[int]] = []
+    i = 0
+    while i < len(ids):
+        size = min(int(batch_size), -(-(len(ids) - i) // per))
+        chunks.append(ids[i:i + size])
+        i += size
+    return chunks
 
 
 def check_run_options(*, parquet: bool = False, scheduler: str | None = None) -> None:
@@ -174,8 +205,8 @@ def prestart_pool() -> None:
 def _die_with_parent() -> None:
     """Worker initializer: on Linux, SIGTERM this worker when its parent process dies.
 
-    Without it a campaign whose process was killed (SIGTERM, not Ctrl-C) left its workers
-    running and then waiting forever, holding the terminal's output open.
+    A campaign whose process is killed (SIGTERM, not Ctrl-C) would otherwise leave its
+    workers running and then waiting forever, holding the terminal's output open.
     """
     import ctypes
     import signal
@@ -245,8 +276,12 @@ def run_pool(task, campaign, chunks, record, *, workers: int, retries: int,
 
 
 def run_dask(task, campaign, chunks, record, *, scheduler=None, client=None,
-             retries: int = 1, started: Callable[[], None] | None = None) -> list:
+             retries: int = 1, started: Callable[[], None] | None = None,
+             label: str = "") -> list:
     """Tasks on a Dask cluster; a task that fails is re-run up to ``retries`` times.
+
+    The tasks' keys carry ``label`` (run_campaign gives the campaign's fingerprint)
+    beside the first sample and a clock, so they are unique on a shared scheduler.
 
     The scheduler also reschedules the tasks of a worker that dies (up to its
     ``distributed.scheduler.allowed-failures``). An unreachable ``scheduler``
@@ -267,7 +302,7 @@ def run_dask(task, campaign, chunks, record, *, scheduler=None, client=None,
         started()
     errors: list = []
     try:
-        fp = campaign.fingerprint()[:10]
+        fp = label[:10]
         futures = {}
         for chunk in chunks:
             key = f"ftc-pin-campaign-{fp}-{chunk[0]}-{len(chunk)}-{time.time_ns()}"
@@ -289,4 +324,5 @@ def run_dask(task, campaign, chunks, record, *, scheduler=None, client=None,
 
 
 __all__ = ["ProgressBar", "SCHEDULER_CONNECT_TIMEOUT", "check_run_options", "fork_is_safe",
+           "plan_chunks", "run_chunk",
            "prestart_pool", "run_dask", "run_pool"]

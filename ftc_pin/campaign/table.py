@@ -11,6 +11,7 @@ killed writer).
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
 from pathlib import Path
@@ -18,7 +19,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ftc_pin._outputs import atomic_write, save_figure
+from ftc_pin._outputs import atomic_write, save_figure, write_text
 from ftc_pin.exceptions import CampaignError  # noqa: F401  (re-exported: ftc_pin.campaign.CampaignError)
 from ftc_pin.sim.degenerate import FINISHED
 from ftc_pin.sim.diagnosis_events import SCORE_COLUMNS
@@ -108,14 +109,21 @@ def read_table(path, columns: Sequence[str] | None = None) -> list[dict]:
     return rows
 
 
+def csv_text(columns, rows, *, header: bool) -> str:
+    """Rows (dicts keyed by columns) as CSV lines, one per row, the header first if asked."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    if header:
+        writer.writerow(columns)
+    for row in rows:
+        writer.writerow([format_value(row[c]) for c in columns])
+    return buffer.getvalue()
+
+
 def write_rows(path: Path, columns, rows, *, header: bool) -> None:
     """Append rows (dicts keyed by columns) to the CSV at path, header first if asked, then fsync."""
     with path.open("a", newline="") as fh:
-        writer = csv.writer(fh, lineterminator="\n")
-        if header:
-            writer.writerow(columns)
-        for row in rows:
-            writer.writerow([format_value(row[c]) for c in columns])
+        fh.write(csv_text(columns, rows, header=header))
         fh.flush()
         os.fsync(fh.fileno())
 
@@ -127,6 +135,29 @@ def repair_tail(path: Path) -> None:
     data = path.read_bytes()
     if data and not data.endswith(b"\n"):
         path.write_bytes(data[:data.rfind(b"\n") + 1])
+
+
+def open_table(path: Path, columns: Sequence[str]) -> list[dict]:
+    """The rows a campaign CSV holds, the file made ready for appending.
+
+    A partial last line is cut (:func:`repair_tail`); a new or empty file gets the header.
+    """
+    repair_tail(path)
+    rows = read_table(path, columns) if path.is_file() else []
+    if not path.is_file() or path.stat().st_size == 0:
+        write_rows(path, columns, [], header=True)
+    return rows
+
+
+def close_table(path: Path, columns: Sequence[str], rows: list, *,
+                parquet: Path | None = None) -> Path | None:
+    """Rewrite the CSV with ``rows`` (sorted by the caller), atomically; Parquet too if asked.
+
+    The rewrite makes the table the same whatever ran it; ``parquet`` (returned) is where the
+    same rows go as Parquet, or None.
+    """
+    write_text(path, csv_text(columns, rows, header=True))
+    return write_parquet(rows, columns, parquet) if parquet is not None else None
 
 
 
@@ -336,7 +367,7 @@ def summary_text(rows: list, controllers: Sequence[str]) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["CampaignError", "DIAGNOSIS_COLUMNS", "METRIC_COLUMNS", "diagnosis_summary",
-           "format_value", "parse_row", "read_table",
+__all__ = ["CampaignError", "DIAGNOSIS_COLUMNS", "METRIC_COLUMNS", "close_table",
+           "diagnosis_summary", "format_value", "open_table", "parse_row", "read_table",
            "repair_tail", "summarize", "summary_text", "write_parquet", "write_plots",
            "write_confusion", "write_rows"]

@@ -38,8 +38,8 @@ from typing import Callable, Sequence
 from ftc_pin._outputs import write_text
 from ftc_pin._validation import number
 from ftc_pin.campaign.campaign import Campaign
+from ftc_pin.campaign.executors import run_chunk
 from ftc_pin.campaign.league import league, write_league
-from ftc_pin.campaign.run import run_chunk
 from ftc_pin.campaign.table import format_value
 from ftc_pin.control.gains import GainSet
 from ftc_pin.control.registry import controller_entry
