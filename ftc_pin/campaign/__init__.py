@@ -1,8 +1,9 @@
 """Fault campaigns and gain tuning: many runs of one arm, locally or on a Dask cluster.
 
 ``source`` (where the arm comes from), ``spec`` (the sampled distributions), ``campaign``
-(samples → scenarios → rows), ``run`` (executors, the resumable table), ``table`` (CSV,
-summaries, plots), ``executors`` (process pool, Dask), ``tune`` (evolutionary gain search).
+(samples → scenarios → rows), ``run`` (run or resume a campaign into its folder), ``executors``
+(the tasks, process pool, Dask), ``table`` (the CSV, summaries, plots), ``reporters`` (what the
+complete rows become: summary, paired comparison, figures, envelope, league).
 """
 
 from ftc_pin.campaign.campaign import Campaign

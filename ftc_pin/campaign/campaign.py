@@ -27,8 +27,7 @@ fault kind: loss of effectiveness α = 1 − m; bias ũ = ±m · ``bias_scale``
 ``transient_duration`` seconds from their onset, and at least one control period dt
 (a shorter fault could fall between two control samples and never act).
 
-Each run is one compiled :func:`~ftc_pin.sim.simulator.simulate` (a lockstep
-batch of runs measured 0.84–0.89× its speed and was removed); ``batch_size``
+Each run is one compiled :func:`~ftc_pin.sim.simulator.simulate`; ``batch_size``
 samples × the controllers make one task of an executor: in this process, on a
 local process pool (``workers``), or on a Dask cluster (``scheduler`` address,
 or a ``distributed.Client``) — see :func:`run_campaign`. Rows are appended to

@@ -1,6 +1,6 @@
 """Issue 26's campaign targets, read off a campaign's rows: recovery, paired ISE against BC, diagnosis.
 
-The decision recorded in issue 26 (after issue 15 was blocked): a transient fault is
+The definitions (issue 26): a transient fault is
 *recovered* when the joints are back inside the nominal funnel within 2 s after a lock, float,
 loss of effectiveness or bias ends, and within 2 s + 3 d after a hard-over of duration d (a
 joint driven at u_m for d seconds cannot come back faster under any law bounded by u_m); the

@@ -2,8 +2,8 @@
 
 Table 3, the ratios, Figs. 4–8 and the snapshots are ``Recovery.strict()`` (the law as the
 paper prints it) with the shipped gains; ftc_pin's default law (every recovery mechanism)
-is the extension table below it (``--no-extension`` skips its three runs). ``--strict``,
-which once selected the paper's law, is still accepted: it is the default now.
+is the extension table below it (``--no-extension`` skips its three runs). ``--strict`` is
+accepted and changes nothing: the paper's law is the default.
 """
 
 from __future__ import annotations

@@ -74,8 +74,8 @@ torque that accelerates the joint's own inertia at 50 rad/s². The default
 scenario (:mod:`ftc_pin.presets.arms`) puts up to 2.5 (Coulomb friction)
 + 12.5 (end-effector force) rad/s² of disturbance on a joint, and its loss of
 effectiveness leaves 60 % of the torque, so a budget below ~25 rad/s² could
-not reject it even in principle (10 rad/s² was tried first: the KUKA KR16's
-wrist saturated and diverged). Real arms have far more (UR5 wrist 3: 28 N·m
+not reject it even in principle (at 10 rad/s² the KUKA KR16's wrist saturates
+and diverges). Real arms have far more (UR5 wrist 3: 28 N·m
 on 0.017 kg·m², 1600 rad/s²). Joints with URDF limits keep them, unless a
 limit is below 1.5 × the joint's gravity load at home (the arm could not hold
 its own home posture: bravo7's joint 2 has 9 N·m for 9.7 N·m of gravity);
