@@ -1,4 +1,4 @@
-"""The fault-campaign table of docs/results/fault_tolerance.md from campaign folders (``ftc-pin campaign ... --out DIR``).
+"""docs/results/fault_tolerance.md's campaign table from campaign folders (``campaign --out DIR``).
 
     python examples/campaign_table.py "paper 2-link=out/campaign_paper" UR5=out/campaign_ur5 \\
         Panda=out/campaign_panda
