@@ -76,6 +76,22 @@ def _git(*args: str) -> str | None:
     return proc.stdout if proc.returncode == 0 else None
 
 
+#: the commit the source tree was at when the command started (:func:`remember_start`)
+_STARTED: dict[str, str | None] = {}
+
+
+def remember_start() -> None:
+    """Note the commit the command starts from (``ftc-pin``'s entry calls it first).
+
+    A record is written at the end of a command; if the tree moved to another commit while it
+    ran (a checkout, a merge), the files come from the code of the start, and maybe some of
+    the new code imported late: :func:`git_state` then names the start's commit and says
+    dirty, never the commit the tree moved to.
+    """
+    head = _git("rev-parse", "HEAD")
+    _STARTED["head"] = None if head is None else head.strip()
+
+
 def git_state(outputs=None) -> tuple[str | None, bool | None]:
     """(commit, dirty) of the source tree ftc_pin runs from; (None, None) outside a git checkout.
 
@@ -84,6 +100,9 @@ def git_state(outputs=None) -> tuple[str | None, bool | None]:
             are tracked files a regeneration necessarily changes).
     """
     head = _git("rev-parse", "HEAD")
+    start = _STARTED.get("head")
+    if head is not None and start is not None and head.strip() != start:
+        return start, True             # the tree moved under the running command
     if head is None:
         return None, None
     status = _git("status", "--porcelain", "--untracked-files=no")

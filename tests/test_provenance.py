@@ -332,3 +332,15 @@ def test_a_second_file_published_into_a_folder_needs_no_force(tmp_path, capsys):
     rc, out, err = _publish(["publish", src, results / "b.md"], capsys)
     assert rc == 0 and err == [], err
     assert sorted(f for r in read_provenance(results) for f in r["files"]) == ["a.md", "b.md"]
+
+
+def test_a_tree_moved_under_a_running_command_is_recorded_as_the_start_and_dirty(tmp_path,
+                                                                                    monkeypatch):
+    """The record names the commit the command started from, and dirty, if HEAD moved since."""
+    import ftc_pin.provenance as prov
+
+    heads = iter(["a" * 40 + "\n", "b" * 40 + "\n"])
+    monkeypatch.setattr(prov, "_git", lambda *a: next(heads) if a[0] == "rev-parse" else "")
+    monkeypatch.setattr(prov, "_STARTED", {})
+    prov.remember_start()                       # HEAD = aaa… at the start
+    assert prov.git_state() == ("a" * 40, True)   # HEAD = bbb… at the end

@@ -206,6 +206,9 @@ def main(argv=None) -> int:
              else logging.WARNING if verbosity == 0 else logging.ERROR)
     logging.basicConfig(format="%(levelname)s %(name)s: %(message)s")
     logging.getLogger().setLevel(level)   # also when main() runs again in one process
+    from ftc_pin.provenance import remember_start
+
+    remember_start()                      # the commit this command's records will name
     try:
         return int(args.func(args) or 0)
     except FtcPinError as exc:
