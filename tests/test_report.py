@@ -202,6 +202,9 @@ def test_campaign_and_simulate_write_their_page_unless_told_not_to(tmp_path, cap
     rc, out, _ = _cli([*base, "--runs", "2"], capsys)
     assert rc == 0 and f"report: {camp / 'report.html'}" in out
     assert _cli(["report", "--force", camp], capsys)[0] == 0
+    page_record = record_for(camp / "report.html")          # the report's own record now
+    assert page_record["files"] == ["report.html"] and "of" in page_record["settings"]
+    assert "report.html" not in record_for(camp / "runs.csv")["files"]
     rc, out, _ = _cli([*base, "--runs", "3"], capsys)                 # resumed: one more sample
     assert rc == 0 and "report:" in out
     html = (camp / "report.html").read_text()

@@ -39,9 +39,14 @@ def cmd_report(args) -> int:
     from ftc_pin.report.folder import result_folder
 
     target = Path(args.out) if args.out else result_folder(args.dir) / REPORT_FILE
+    from ftc_pin.provenance import project_path, write_provenance
+
     with OutputFolder(target.parent, command="report", names=(target.name,), force=args.force,
                       option="--out"):
         page = write_report(args.dir, out=target)
+        write_provenance(target.parent, [page], settings={
+            "law": "the reported folder's (its own records)", "of": project_path(args.dir),
+            "page": "ftc-pin report (design.md §12)"})
     print(f"report: {page}")
     return 0
 
