@@ -344,3 +344,11 @@ def test_a_tree_moved_under_a_running_command_is_recorded_as_the_start_and_dirty
     monkeypatch.setattr(prov, "_STARTED", {})
     prov.remember_start()                       # HEAD = aaa… at the start
     assert prov.git_state() == ("a" * 40, True)   # HEAD = bbb… at the end
+
+
+def test_the_pick_and_place_write_up_holds_the_committed_leagues():
+    """docs/results/pick_and_place.md holds each arm's league.md verbatim (no hand-kept copy)."""
+    write_up = (ROOT / "docs/results/pick_and_place.md").read_text(encoding="utf-8")
+    for arm in ("ur5", "panda"):
+        table = (ROOT / "results/pick_and_place" / arm / "league.md").read_text(encoding="utf-8")
+        assert table.strip() in write_up, arm
