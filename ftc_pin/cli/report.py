@@ -28,7 +28,8 @@ def write_page(out: Path, settings: dict) -> Path | None:
         logging.getLogger("ftc_pin").warning("no report page: %s (the results are written; "
                                              "ftc-pin report %s tries again)", exc, out)
         return None
-    write_provenance(out, [page], settings={**settings, "page": "ftc-pin report (design.md §12)"})
+    write_provenance(out, [page], settings={"law": "the folder's (its other records)", **settings,
+                                            "page": "ftc-pin report (design.md §12)"})
     return page
 
 
