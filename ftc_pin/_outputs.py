@@ -446,7 +446,8 @@ class OutputFolder:
             return (f"is a symbolic link to '{target}'{broken}; ftc-pin never replaces a link, "
                     f"--force or not: remove it, or choose another {self.option}.")
         shown = ", ".join(foreign[:4]) + (", ..." if len(foreign) > 4 else "")
-        by = {self.manifest.get(n, {}).get("command") for n in foreign} - {None, self.command}
+        by = {self.manifest.get(n, {}).get("command") for n in foreign
+              if not self._writer_of(n, self.manifest.get(n, {}).get("command"))} - {None}
         whose = (f"written by ftc-pin {', '.join(sorted(by))}, not {self.command}" if by
                  else "not written by ftc-pin (or changed since it was)")
         return (f"{shown} {'was' if len(foreign) == 1 else 'were'} {whose}; ftc-pin never replaces "
