@@ -216,3 +216,34 @@ def test_simulate_with_the_task_writes_the_end_effector_metrics_and_page(tmp_pat
     assert ee["ftbceso"]["rms_mm"] < ee["bc"]["rms_mm"]
     html = (out / "report.html").read_text()
     assert "EE RMS [mm]" in html and f"{ee['ftbceso']['rms_mm']:.4g}" in html
+
+
+def test_joint_waypoints_get_the_end_effector_metrics_too(tmp_path):
+    """Joint waypoints with a pause: the error is ‖p(q) − p(q_d)‖ of the run's own reference,
+    the rests are the pause and the hold after the last waypoint (metrics.json included)."""
+    from ftc_pin.experiments.arm_runs import run_arm, write_outputs
+    from ftc_pin.presets.paper import PAPER_GAINS
+    from ftc_pin.sim.scenario import Scenario
+
+    arm = ftc_pin.RobotModel.from_urdf(ftc_pin.two_link_urdf())
+    ref = ftc_pin.WaypointReference(points=[[0.0, 0.3], [0.3, 0.6], [0.3, 0.6], [0.1, 0.4]],
+                                    times=[0.0, 1.0, 1.5, 2.5])
+    assert ref.rests(3.0) == [(1.0, 1.5), (2.5, 3.0)] and ref.motions(3.0) == [(0.0, 1.0),
+                                                                              (1.5, 2.5)]
+    sc = Scenario(duration=3.0, reference=ref, metrics_window=(0.5, 3.0))
+    run = run_arm(arm, controllers=("ftbceso",), scenario=sc, gains=PAPER_GAINS)
+    result = run["results"]["ftbceso"]
+    m = task_metrics(result, arm, ref, sc.metrics_window)
+    data = arm.model.createData()
+    dist = []
+    for q, q_ref in zip(result.q, result.arrays["q_ref"]):
+        pin.framesForwardKinematics(arm.model, data, q)
+        p = data.oMf[arm.ee_frame_id].translation.copy()
+        pin.framesForwardKinematics(arm.model, data, q_ref)
+        dist.append(np.linalg.norm(p - data.oMf[arm.ee_frame_id].translation))
+    dist = np.array(dist)
+    inside = (result.t >= 0.5) & (result.t <= 3.0)
+    assert m.max_mm == pytest.approx(1e3 * dist[inside].max(), rel=1e-12)
+    assert m.rests == ((1.0, 1.5), (2.5, 3.0)) and len(m.waypoint_mm) == 3
+    summary = write_outputs(run, arm, tmp_path, figures=False)
+    assert summary["ee_error"]["ftbceso"]["rests"] == [[1.0, 1.5], [2.5, 3.0]]

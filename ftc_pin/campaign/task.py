@@ -4,7 +4,8 @@ The end-effector columns of its rows, and where its faults start.
 
 **Onsets.** A pick-and-place arm spends part of its time moving and part at rest, and a fault
 matters differently in each (a lock at rest holds the pose; in motion it stops the move). When
-the campaign's reference is an :class:`~ftc_pin.control.ee_path.EndEffectorPath` with rests,
+the campaign's reference is an :class:`~ftc_pin.control.ee_path.EndEffectorPath` or joint
+waypoints (:class:`~ftc_pin.control.waypoints.WaypointReference`) with rests,
 the onset's uniform draw u ∈ [0, 1) picks the phase and the time within it: u < ½ places the
 onset at rest, at the fraction 2u along the rests (inside the onset bounds) laid end to end;
 u ≥ ½ in motion, at the fraction 2u − 1 along the moves. So half the onsets fall in each phase
@@ -24,16 +25,17 @@ import math
 
 from ftc_pin.campaign.spec import uniform_draw
 from ftc_pin.control.ee_path import EndEffectorPath
+from ftc_pin.control.waypoints import WaypointReference
 
 #: The columns a task campaign's rows add (module docstring).
 TASK_COLUMNS = ("fault_phase", "ee_rms_mm", "ee_max_mm", "ee_waypoint_max_mm",
                 "settle_worst_s", "unsettled_rests")
 
 
-def task_path(scenario) -> EndEffectorPath | None:
-    """The scenario's end-effector path, or None (a joint-space reference)."""
+def task_path(scenario) -> EndEffectorPath | WaypointReference | None:
+    """The scenario's end-effector path or joint waypoints, or None (no rests, no waypoints)."""
     ref = scenario.reference
-    return ref if isinstance(ref, EndEffectorPath) else None
+    return ref if isinstance(ref, (EndEffectorPath, WaypointReference)) else None
 
 
 def _clipped(intervals, bounds) -> list[tuple[float, float]]:

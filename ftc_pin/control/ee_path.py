@@ -52,7 +52,7 @@ import numpy as np
 from ftc_pin._validation import given, numeric_array
 from ftc_pin.control.recorded import RecordedReference
 from ftc_pin.control.reference import ReferenceSample, position_ranges
-from ftc_pin.control.waypoints import quintic
+from ftc_pin.control.waypoints import motion_intervals, quintic, rest_intervals
 from ftc_pin.exceptions import InvalidReference, UnreachablePath
 
 SHAPES = ("line", "circle", "waypoints")
@@ -243,36 +243,19 @@ class EndEffectorPath:
         return self.home_position(model) + self.offsets(t)
 
     def rests(self, duration: float) -> list[tuple[float, float]]:
-        """The (start, end) [s] of each rest within [0, duration], in time order.
-
-        A rest is a segment between two equal waypoints, or the hold after the path's end
-        (adjacent rests merged).
-        """
+        """The (start, end) [s] of each rest within [0, duration] (:func:`rest_intervals`)."""
         if self.shape != "waypoints":
             return [(self.final_time, float(duration))] if self.final_time < duration else []
-        P, T = self.points, self.times
-        rests = [(float(T[k]), float(T[k + 1])) for k in range(len(T) - 1)
-                 if np.array_equal(P[k], P[k + 1]) and T[k] < duration]
-        if T[-1] < duration:
-            rests.append((float(T[-1]), float(duration)))
-        merged: list[tuple[float, float]] = []
-        for a, b in rests:
-            if merged and a <= merged[-1][1]:
-                merged[-1] = (merged[-1][0], min(b, float(duration)))
-            else:
-                merged.append((a, min(b, float(duration))))
-        return merged
+        return rest_intervals(self.points, self.times, duration)
 
     def motions(self, duration: float) -> list[tuple[float, float]]:
         """The complement of :meth:`rests` in [0, duration]: the moves."""
-        out, t = [], 0.0
-        for a, b in self.rests(duration):
-            if a > t:
-                out.append((t, a))
-            t = b
-        if t < duration:
-            out.append((t, float(duration)))
-        return out
+        return motion_intervals(self.rests(duration), duration)
+
+    @property
+    def waypoint_times(self) -> np.ndarray:
+        """The times [s] the path arrives at each of its points after the first (its end)."""
+        return self.times[1:] if self.shape == "waypoints" else np.array([self.final_time])
 
     # ------------------------------------------------------------- reference
 

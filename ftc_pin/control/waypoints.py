@@ -309,6 +309,19 @@ class WaypointReference:
         """T of the last waypoint [s]: the reference holds it from then on."""
         return float(self._times[-1])
 
+    @property
+    def waypoint_times(self) -> np.ndarray:
+        """The times [s] of the waypoints after the first (given or derived)."""
+        return self._times[1:]
+
+    def rests(self, duration: float) -> list[tuple[float, float]]:
+        """The (start, end) [s] of each rest within [0, duration] (:func:`rest_intervals`)."""
+        return rest_intervals(self._offsets, self._times, duration)
+
+    def motions(self, duration: float) -> list[tuple[float, float]]:
+        """The complement of :meth:`rests` in [0, duration]: the moves."""
+        return motion_intervals(self.rests(duration), duration)
+
     def centre_for(self, model) -> np.ndarray:
         """The centre configuration for ``model``, shape (nq,)."""
         if self._offsets.shape[1] != model.nv:
@@ -369,6 +382,39 @@ class WaypointReference:
             peak = D / (np.diff(T) - self._accel_time)[:, None]
         check_samples(model, centre, ReferenceSample(P[:-1], peak, np.zeros_like(peak)),
                       lambda k: f"segment {k} → {k + 1} ({T[k]:g} … {T[k + 1]:g} s, peak speed)")
+
+
+def rest_intervals(points: np.ndarray, times: np.ndarray,
+                   duration: float) -> list[tuple[float, float]]:
+    """The (start, end) [s] of each rest of timed waypoints within [0, duration], in order.
+
+    A rest is a segment between two equal waypoints (a pause), or the hold after the last
+    waypoint; adjacent rests are merged. ``points`` (m, d), ``times`` (m,).
+    """
+    P, T = np.asarray(points), np.asarray(times, dtype=float)
+    rests = [(float(T[k]), float(T[k + 1])) for k in range(len(T) - 1)
+             if np.array_equal(P[k], P[k + 1]) and T[k] < duration]
+    if T[-1] < duration:
+        rests.append((float(T[-1]), float(duration)))
+    merged: list[tuple[float, float]] = []
+    for a, b in rests:
+        if merged and a <= merged[-1][1]:
+            merged[-1] = (merged[-1][0], min(b, float(duration)))
+        else:
+            merged.append((a, min(b, float(duration))))
+    return merged
+
+
+def motion_intervals(rests, duration: float) -> list[tuple[float, float]]:
+    """The complement of ``rests`` (sorted, disjoint) in [0, duration]: the moves."""
+    out, t = [], 0.0
+    for a, b in rests:
+        if a > t:
+            out.append((t, a))
+        t = b
+    if t < duration:
+        out.append((t, float(duration)))
+    return out
 
 
 def _trapezoid(u, duration, start, distance, accel_time):

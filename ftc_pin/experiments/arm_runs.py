@@ -25,7 +25,7 @@ from ftc_pin.sim.fault_metrics import lost_joints
 from ftc_pin.sim.metrics import result_warnings, run_metrics
 from ftc_pin.sim.scenario import Scenario
 from ftc_pin.sim.simulator import simulate
-from ftc_pin.sim.task_metrics import task_metrics
+from ftc_pin.sim.task_metrics import has_task_metrics, task_metrics
 
 logger = logging.getLogger(__name__)
 
@@ -105,7 +105,7 @@ def write_outputs(run: dict, robot, out_dir, *, plant=None, figures=True, extra=
         "recovery": next(iter(results.values())).metadata.get("recovery"),
         "controllers": {k: controller_summary(r, scenario) for k, r in results.items()},
     }
-    if isinstance(scenario.reference, EndEffectorPath):
+    if has_task_metrics(scenario.reference, robot):
         summary["ee_error"] = ee_error_summary(results, robot, scenario.reference,
                                                tuple(summary["window"]))
     if extra:

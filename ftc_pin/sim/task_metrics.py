@@ -1,14 +1,16 @@
 r"""Metrics that fit a task: the end-effector error, at each waypoint, and settling at each rest.
 
 For a run that follows an :class:`~ftc_pin.control.ee_path.EndEffectorPath` (a line, a circle,
-timed waypoints, the pick-and-place preset), with p(q) the end-effector position of the
-controller's model and p_d(t) the path:
+timed waypoints, the pick-and-place preset) or joint waypoints
+(:class:`~ftc_pin.control.waypoints.WaypointReference`), with p(q) the end-effector position of
+the controller's model and p_d(t) the path (for joint waypoints, p(q_d(t)) of the run's
+reference):
 
 * ``rms_mm``, ``max_mm``: ‖p(q(t)) − p_d(t)‖ over the metrics window [mm], as ISE and IAE are
   (so the scenario's initial tracking error is not counted);
 * ``waypoint_mm``: the error at each waypoint's time t_k, k ≥ 1 (where the path arrives; the
   start is the initial error) [mm];
-* ``settling_s``: for each rest (:meth:`~ftc_pin.control.ee_path.EndEffectorPath.rests`: a pause
+* ``settling_s``: for each rest (``rests``: a pause
   between two equal waypoints, or the hold after the last) that starts inside the window, the
   time from the rest's start until the error stays within ``band`` to the rest's end [s]
   (0 if it never leaves it; None if it is outside at the rest's end: not settled). This is
@@ -98,14 +100,29 @@ def ee_positions(model, q: np.ndarray) -> np.ndarray:
     return out
 
 
+def has_task_metrics(reference, model) -> bool:
+    """Whether a run of ``model`` on ``reference`` gets :func:`task_metrics`.
+
+    An end-effector path or joint waypoints, on a Pinocchio arm (the closed-form model has no
+    frames).
+    """
+    from ftc_pin.control.ee_path import EndEffectorPath
+    from ftc_pin.control.waypoints import WaypointReference
+
+    return (isinstance(reference, (EndEffectorPath, WaypointReference))
+            and hasattr(model, "model") and hasattr(model, "ee_frame_id"))
+
+
 def task_metrics(result, model, path, window: tuple[float, float],
                  band: float = DEFAULT_BAND) -> TaskMetrics:
     """The end-effector metrics of ``result`` on ``path`` (module docstring).
 
     Args:
-        result: a run (anything with ``t`` (T,) [s] and ``q`` (T, nq)).
+        result: a run (anything with ``t`` (T,) [s] and ``q`` (T, nq); for joint waypoints
+            also the reference ``q_ref`` (T, nq), as a SimResult's ``arrays``).
         model: the arm it ran (a RobotModel).
-        path: the :class:`~ftc_pin.control.ee_path.EndEffectorPath` it followed.
+        path: the :class:`~ftc_pin.control.ee_path.EndEffectorPath` or
+            :class:`~ftc_pin.control.waypoints.WaypointReference` it followed.
         window: (t0, t1) [s], the metrics window.
         band: the settling band [m].
     """
@@ -114,13 +131,19 @@ def task_metrics(result, model, path, window: tuple[float, float],
     keep = np.all(np.isfinite(q), axis=1)
     t, q = t[keep], q[keep]
     end = float(t[-1]) if t.size else -math.inf
-    dist = (np.linalg.norm(ee_positions(model, q) - path.desired(model, t), axis=1)
-            if t.size else np.zeros(0))
+    if not t.size:
+        dist = np.zeros(0)
+    elif hasattr(path, "desired"):
+        dist = np.linalg.norm(ee_positions(model, q) - path.desired(model, t), axis=1)
+    else:                                          # joint waypoints: p(q_d) of the run
+        arrays = getattr(result, "arrays", None)
+        q_ref = np.asarray(arrays["q_ref"] if arrays is not None else result.q_ref)[keep]
+        dist = np.linalg.norm(ee_positions(model, q) - ee_positions(model, q_ref), axis=1)
     inside = (t >= window[0]) & (t <= window[1])
     rms = float(np.sqrt(np.mean(dist[inside] ** 2))) if inside.any() else math.nan
     worst = float(dist[inside].max()) if inside.any() else math.nan
-    marks = path.times[1:] if path.shape == "waypoints" else np.array([path.final_time])
-    waypoint = tuple(_at(t, dist, float(tk)) * 1e3 for tk in marks if tk <= window[1])
+    waypoint = tuple(_at(t, dist, float(tk)) * 1e3 for tk in path.waypoint_times
+                     if tk <= window[1])
     rests = tuple((a, b) for a, b in path.rests(window[1]) if a >= window[0])
     settling = tuple(_settling(t, dist, a, b, band) if b <= end + 1e-12 else None
                      for a, b in rests)
@@ -149,4 +172,4 @@ def _settling(t: np.ndarray, dist: np.ndarray, a: float, b: float, band: float) 
     return float(t[span[last + 1]] - a)
 
 
-__all__ = ["DEFAULT_BAND", "TaskMetrics", "ee_positions", "task_metrics"]
+__all__ = ["DEFAULT_BAND", "TaskMetrics", "ee_positions", "has_task_metrics", "task_metrics"]
