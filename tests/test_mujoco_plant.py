@@ -370,3 +370,19 @@ def test_every_one_dof_joint_kind_is_imported():
         a = robot.forward_dynamics(q, v, tau)
         np.testing.assert_allclose(plant.forward_dynamics(q, v, tau), a, rtol=1e-8,
                                    atol=1e-8 * (1 + np.abs(a).max()))
+
+
+def test_a_locked_planar_base_is_welded_in_mujoco_too():
+    """A mobile base's planar joint, locked (--lock base): MuJoCo's importer makes it three joints
+    (base_TX, base_TY, base_RZ), all welded; the import once failed with "its locked joint 'base'
+    is not in MuJoCo's model". The arm on it is Pinocchio's."""
+    from pathlib import Path
+
+    path = Path(__file__).parent / "fixtures" / "urdf" / "planar_base.urdf"
+    robot = load_arm(path, lock=["base"])
+    assert list(robot.joint_names) == ["shoulder", "elbow"]
+    plant = MujocoPlant.from_robot(robot)
+    assert plant.imported.model.njnt == 2
+    for q, v, tau in _states(robot, count=10, seed=4):
+        np.testing.assert_allclose(plant.mass_matrix(q), robot.mass_matrix(q), atol=1e-9)
+        np.testing.assert_allclose(plant.bias(q, v), robot.nonlinear_effects(q, v), atol=1e-9)

@@ -398,18 +398,31 @@ def _first(exc: Exception) -> str:
     return " ".join(str(exc).split()).rstrip(".")
 
 
+#: the joints MuJoCo's URDF importer makes of a planar one named J: J_TX, J_TY, J_RZ (two
+#: slides and a hinge about the plane's normal)
+PLANAR_PARTS = ("_TX", "_TY", "_TZ", "_RX", "_RY", "_RZ")
+
+
 def _weld(spec, joint_name: str, robot_name: str) -> None:
-    """Delete a locked joint (its body is welded at angle 0) and the equalities naming it."""
+    """Delete a locked joint (its body is welded at angle 0) and the equalities naming it.
+
+    A planar joint is three joints in MuJoCo (:data:`PLANAR_PARTS`): all three are deleted,
+    as Pinocchio's lock welds the link at the joint's neutral pose.
+    """
     import mujoco
 
     joint = spec.joint(joint_name)
-    if joint is None:
+    parts = [joint] if joint is not None else [
+        j for j in spec.joints if j.name.startswith(joint_name)
+        and j.name[len(joint_name):] in PLANAR_PARTS]
+    if not parts:
         raise MujocoImportError(robot_name, f"its locked joint '{joint_name}' is not in MuJoCo's model")
+    names = {joint_name, *(j.name for j in parts)}
     for equality in list(spec.equalities):
-        if equality.type == mujoco.mjtEq.mjEQ_JOINT and joint_name in (equality.name1,
-                                                                     equality.name2):
+        if equality.type == mujoco.mjtEq.mjEQ_JOINT and ({equality.name1, equality.name2} & names):
             spec.delete(equality)
-    spec.delete(joint)
+    for part in parts:
+        spec.delete(part)
 
 
 def _drop_joint_equalities(spec) -> tuple[str, ...]:
