@@ -383,6 +383,6 @@ def test_a_locked_planar_base_is_welded_in_mujoco_too():
     assert list(robot.joint_names) == ["shoulder", "elbow"]
     plant = MujocoPlant.from_robot(robot)
     assert plant.imported.model.njnt == 2
-    for q, v, tau in _states(robot, count=10, seed=4):
+    for q, v, _tau in _states(robot, count=10, seed=4):
         np.testing.assert_allclose(plant.mass_matrix(q), robot.mass_matrix(q), atol=1e-9)
         np.testing.assert_allclose(plant.bias(q, v), robot.nonlinear_effects(q, v), atol=1e-9)
