@@ -28,7 +28,8 @@ def test_survey_rows_for_an_arm_and_a_broken_file(tmp_path):
     assert [r["arm"] for r in table] == ["two_link_point_mass", "nan_mass"]
     assert list(table[0]) == list(COLUMNS)
     assert paths["png"].stat().st_size > 0
-    assert paths["md"].read_text().count("\n") == 4
+    per_arm = paths["md"].read_text().split("## Per arm\n\n")[1]
+    assert per_arm.count("\n") == 4
 
 
 def test_simulate_states_the_intake_in_metrics_json(tmp_path, capsys):

@@ -43,14 +43,21 @@ def cmd_survey(args) -> int:
     for needed in ("bc", "ftbceso"):
         if needed not in controllers:
             controllers = (needed, *controllers) if needed == "bc" else (*controllers, needed)
+    on_mujoco = args.mujoco_controllers
+    if on_mujoco != "ftbceso" and mujoco is None:
+        from ftc_pin.exceptions import InvalidParameter
+
+        raise InvalidParameter(f"--mujoco-controllers {on_mujoco} needs --plant mujoco (it says "
+                               "which controllers run on the MuJoCo plant).")
     rows = survey(entries, duration=args.duration, engine=args.engine, progress=progress,
-                  controllers=controllers, mujoco=mujoco)
+                  controllers=controllers, mujoco=mujoco, on_mujoco=on_mujoco)
     with folder:
         paths = write_table(rows, folder.path, stem=args.name,
                             settings={"duration": args.duration, "engine": args.engine,
                                       "limit": args.limit, "controllers": list(controllers),
                                       "plant": ("mujoco " + str(mujoco.as_dict())
                                                 if mujoco is not None else "pinocchio only"),
+                                      "on_mujoco": on_mujoco if mujoco is not None else None,
                                       "arms": [e.label for e in entries]})
     print(markdown(rows), end="")
     ok = sum(r["status"] == "ok" for r in rows)
@@ -109,7 +116,8 @@ def register(sub) -> None:
                                    "diverged there); refused files are table rows.")
     p.add_argument("arms", nargs="*", metavar="ARM",
                    help="URDF paths or example-robot-data names (default: the built-in corpus of "
-                        "real arms from example-robot-data, pybullet_data and rtb-data)")
+                        "real descriptions from example-robot-data and the survey extra's "
+                        "packages: pip install 'ftc-pin[survey]')")
     p.add_argument("--duration", type=positive_float, default=30.0,
                    help="simulated time per run [s]")
     p.add_argument("--limit", type=nonnegative_int, default=0,
@@ -123,6 +131,10 @@ def register(sub) -> None:
     p.add_argument("--controllers", nargs="+", type=controller_list, default=[PAPER_CONTROLLERS],
                    metavar="NAMES", help="controllers run on every arm: 'all' or names "
                                          "(default the paper's three; BC and FTBCESO always)")
+    p.add_argument("--mujoco-controllers", choices=["ftbceso", "best", "all"], default="ftbceso",
+                   help="with --plant mujoco, which controllers run on MuJoCo too: FTBCESO "
+                        "(default), 'best' (BC, FTBCESO and the arm's best baseline on "
+                        "Pinocchio) or 'all' (every controller of --controllers)")
     add_plant_arguments(p)
     # -q/--quiet (no per-arm progress lines) is the global option, given before or after
     p.set_defaults(func=cmd_survey)
