@@ -89,6 +89,25 @@ def test_a_joint_moving_no_mass_is_locked_or_refused():
         load_arm(fixture("massless_wrist.urdf"), lock=[])
 
 
+def test_a_lock_that_keeps_a_massless_joint_names_it_and_the_lock_that_runs(capsys):
+    """--lock j1 on the massless wrist: one line naming the joint, its link and the --lock to
+    pass; it once said "no mass on its moving links (links without <inertial>: wrist, (links
+    without <inertial>: flange)): it is a kinematics-only description"."""
+    from ftc_pin.cli.app import main
+    from ftc_pin.model.urdf_checks import MasslessJointsKept
+
+    with pytest.raises(MasslessJointsKept) as info:
+        load_arm(fixture("massless_wrist.urdf"), lock=["j1"])
+    message = str(info.value)
+    assert "joint wrist moves no mass (link without <inertial>: flange)" in message
+    assert "(--lock j1,wrist)" in message and "kinematics-only" not in message
+    assert isinstance(info.value, NoInertia)
+    assert load_arm(fixture("massless_wrist.urdf"), lock=["j1", "wrist"]).joint_names == ["j2", "j3"]
+    assert main(["dynamics", "--urdf", fixture("massless_wrist.urdf"), "--lock", "none"]) == 2
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(err) == 1 and "add it to --lock (--lock wrist)" in err[0], err
+
+
 def test_several_chains_are_refused_unless_ee_picks_one():
     """Two equal arms on a torso: refused naming both hands; --ee left_hand locks the right arm."""
     with pytest.raises(NotSerialArm, match="(?s)left_hand.*right_hand.*--ee"):

@@ -114,7 +114,13 @@ from ftc_pin.model.robot_model import (
     urdf_package_dirs,
 )
 from ftc_pin.model.units import PRISMATIC_KINDS
-from ftc_pin.model.urdf_checks import NoInertia, NotSerialArm, arm_label, read_urdf
+from ftc_pin.model.urdf_checks import (
+    MasslessJointsKept,
+    NoInertia,
+    NotSerialArm,
+    arm_label,
+    read_urdf,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -278,6 +284,20 @@ def _massless(full: pin.Model, samples) -> list[str]:
                                        + full.joints[j].nv].max() <= 1e-12)]
 
 
+def _links_without_inertial(full: pin.Model, text, joints) -> list[str]:
+    """The links without ``<inertial>`` that ``joints`` move (their subtrees'), in file order."""
+    _, kids = _subtree(full)
+    moved: set[int] = set()
+    stack = [full.getJointId(name) for name in joints]
+    while stack:
+        j = stack.pop()
+        moved.add(j)
+        stack.extend(kids[j])
+    bodies = {f.name for f in full.frames
+              if f.type == pin.FrameType.BODY and f.parentJoint in moved}
+    return [link for link in text.no_inertial if link in bodies]
+
+
 def _chains(full: pin.Model, locked: set[str]) -> list[int]:
     """Leaf joints of the tree of unlocked joints (one per chain)."""
     free = [j for j in range(1, full.njoints) if full.names[j] not in locked]
@@ -362,8 +382,8 @@ def _decide_locks(full: pin.Model, text, samples, label: str, lock, ee: str | No
                 raise UnknownJoint(name, movable)
         keep = [m for m in _massless(full, samples) if m not in user_lock]
         if keep:
-            raise NoInertia(label, [*keep, "(links without <inertial>: "
-                                    + ", ".join(text.no_inertial) + ")"])
+            raise MasslessJointsKept(label, keep, _links_without_inertial(full, text, keep),
+                                     lock)
         locks = [(name, "--lock") for name in user_lock]
     if ee is not None and not full.existFrame(ee):
         raise FrameNotFound(ee, [f.name for f in full.frames],

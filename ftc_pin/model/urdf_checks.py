@@ -44,6 +44,26 @@ from ftc_pin.exceptions import (  # noqa: F401  (NoInertia, NotSerialArm, Physic
 _MOVING = ("revolute", "continuous", "prismatic")
 
 
+class MasslessJointsKept(NoInertia):
+    """``--lock`` (the user's whole choice of locks) leaves joints that move no mass."""
+
+    def __init__(self, source: str, joints, links, lock):
+        from ftc_pin.exceptions import RobotDescriptionError
+
+        self.source, self.joints, self.links = source, list(joints), list(links)
+        many = len(self.joints) > 1
+        shown = ", ".join(self.links[:6]) + (" ..." if len(self.links) > 6 else "")
+        fix = ",".join([x for x in lock if x.lower() != "none"] + self.joints)
+        RobotDescriptionError.__init__(
+            self,
+            f"'{source}': joint{'s' if many else ''} {', '.join(self.joints)} "
+            f"move{'' if many else 's'} no mass ({'links' if len(self.links) > 1 else 'link'} "
+            f"without <inertial>: {shown or 'none: no inertia about the axis'}), so "
+            f"{'they' if many else 'it'} cannot be controlled, and --lock replaces the rule that "
+            f"locks such joints: add {'them' if many else 'it'} to --lock (--lock {fix}), or give "
+            "those links an <inertial>.")
+
+
 @dataclass(frozen=True)
 class UrdfText:
     """A URDF read once: its text, its XML tree and what the checks collected.
@@ -540,5 +560,6 @@ def _bounding_radius(geometry) -> float | None:
 
 
 __all__ = ["FOREIGN_NAMESPACE", "GENERIC_STEMS", "GYRATION_ABSOLUTE", "GYRATION_FACTOR",
-           "INERTIA_NEGLIGIBLE", "NoInertia", "NotSerialArm", "PhysicallyInvalid", "UrdfText",
+           "INERTIA_NEGLIGIBLE", "MasslessJointsKept", "NoInertia", "NotSerialArm",
+           "PhysicallyInvalid", "UrdfText",
            "arm_label", "check_physical", "implausible_inertias", "parse_urdf_xml", "read_urdf"]
