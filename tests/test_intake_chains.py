@@ -69,7 +69,7 @@ def test_ee_keeps_the_stated_locks_on_the_chain(tmp_path):
     arm = load_arm(str(path), ee="left_hand")
     reasons = dict(arm.intake.locked)
     assert reasons["l_elbow"].startswith("mimic joint")
-    assert reasons["l_shoulder"].startswith("drives mimic")
+    assert reasons["l_shoulder"] == "drives mimic joints (l_elbow)"   # not "(a gripper)": its followers
     assert arm.joint_names == [*TORSO, "l_wrist"]
 
 

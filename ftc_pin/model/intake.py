@@ -175,8 +175,9 @@ def _default_locks(full: pin.Model, text, samples, guess: bool = True) -> list[t
     for follower, leader in text.mimic.items():
         if follower in names:
             locks[follower] = f"mimic joint (follows {leader})"
-        if leader in names:
-            locks.setdefault(leader, "drives mimic joints (a gripper)")
+        if leader in names:     # a gripper's drive, or a telescope's first stage (stretch)
+            followers = [f for f, lead in text.mimic.items() if lead == leader and f in names]
+            locks.setdefault(leader, f"drives mimic joints ({', '.join(followers)})")
 
     def ancestors(j):
         while full.parents[j] != 0:
