@@ -228,3 +228,17 @@ def test_a_package_not_installed_is_skipped_with_one_warning(monkeypatch, caplog
     assert said == ["survey: no-such-package is not installed (pip install no-such-package): its 1 "
                     "rows are skipped", "survey: no-such-module is not installed (pip install "
                     "no-such-module): its 2 rows are skipped"]
+
+
+def test_ftbcesos_own_failure_is_said_before_the_baselines_that_diverged():
+    """iCubErzelli02 --ee l_hand_dh_frame: FTBCESO's ISE 9006 against BC's 14.6 while seven
+    baselines diverged; its row said only "bceso diverged; pdg diverged; ...", hiding it."""
+    from ftc_pin.experiments.survey import arm_status
+
+    row = {"ftbceso_exits": 0, "ise_bc": 14.6, "ise_ftbceso": 9006.0}
+    assert arm_status(row, ["pdg diverged"]) == "FTBCESO ISE not below BC; pdg diverged"
+    assert arm_status({**row, "ise_ftbceso": 0.1}, []) == "ok"
+    assert arm_status({**row, "ise_ftbceso": 0.1, "ftbceso_exits": 2}, ["pdg diverged"]) == \
+        "FTBCESO leaves the funnel; pdg diverged"
+    diverged = {**row, "ise_ftbceso": float("inf")}
+    assert arm_status(diverged, ["ftbceso diverged"]) == "ftbceso diverged"

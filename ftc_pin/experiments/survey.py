@@ -305,16 +305,28 @@ def survey_arm(entry: SurveyEntry, *, duration: float = 30.0, engine: str = "aut
     except FtcPinError as exc:
         row["status"] = f"error: {exc}"
         return row
-    ok = (not status and row["ftbceso_exits"] == 0
-          and math.isfinite(row["ise_ftbceso"]) and row["ise_ftbceso"] < row["ise_bc"])
-    row["status"] = "ok" if ok else "; ".join(status) or (
-        "FTBCESO leaves the funnel" if row["ftbceso_exits"] else "FTBCESO ISE not below BC")
+    row["status"] = arm_status(row, status)
+    ok = row["status"] == "ok"
     if mujoco is not None and row["mujoco_status"] != "ok":     # asked for, not run well there
         where = (f"{NOT_ON_MUJOCO} ({row['mujoco_status']})"
                  if not_on_mujoco(row)
                  else f"{row['mujoco_status'] or 'FTBCESO not run'} on MuJoCo")
         row["status"] = where if ok else f"{row['status']}; {where}"
     return row
+
+
+def arm_status(row, problems) -> str:
+    """A ran row's status on Pinocchio: "ok", or FTBCESO's own failure then ``problems``.
+
+    ``problems``: "<kind> diverged" / "<kind> degenerate: …" of the row's runs. FTBCESO's
+    verdict (funnel exits after the transient, an ISE not below BC's) comes first, so a
+    baseline that diverged does not hide that FTBCESO failed.
+    """
+    mine = ["FTBCESO leaves the funnel"] if row["ftbceso_exits"] else []
+    if not any(p.startswith("ftbceso ") for p in problems) and not (
+            math.isfinite(row["ise_ftbceso"]) and row["ise_ftbceso"] < row["ise_bc"]):
+        mine.append("FTBCESO ISE not below BC")
+    return "; ".join(mine + list(problems)) or "ok"
 
 
 def best_baseline(row, controllers) -> str:
@@ -617,8 +629,8 @@ def plot(rows, path) -> None:
     plt.close(fig)
 
 
-__all__ = ["COLUMNS", "EXAMPLE_ARMS", "EXAMPLE_FLAGS", "MUJOCO_COLUMNS", "MUJOCO_SETS", "NOT_ON_MUJOCO",
-           "OUTCOMES", "PACKAGE_ARMS", "PAPER_THREE", "SurveyEntry", "baselines", "best_baseline",
-           "columns", "default_corpus", "markdown", "mujoco_kinds", "not_on_mujoco", "outcome",
-           "parse_entries", "plot", "ran", "source_summary", "summary_markdown", "survey",
-           "survey_arm", "write_table"]
+__all__ = ["COLUMNS", "EXAMPLE_ARMS", "EXAMPLE_FLAGS", "MUJOCO_COLUMNS", "MUJOCO_SETS",
+           "NOT_ON_MUJOCO", "OUTCOMES", "PACKAGE_ARMS", "PAPER_THREE", "SurveyEntry", "arm_status",
+           "baselines", "best_baseline", "columns", "default_corpus", "markdown", "mujoco_kinds",
+           "not_on_mujoco", "outcome", "parse_entries", "plot", "ran", "source_summary",
+           "summary_markdown", "survey", "survey_arm", "write_table"]
