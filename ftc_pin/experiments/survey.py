@@ -592,8 +592,22 @@ def markdown(rows) -> str:
             + "\n".join(lines) + "\n")
 
 
+def _short_flags(flags: str) -> str:
+    """A row's flags for a tick label: a long --lock list as its count of joints."""
+    if len(flags) <= 28:
+        return flags
+    words = flags.split(" --")
+    return " --".join(w if len(w) <= 28 or not w.lstrip("-").startswith("lock ")
+                      else w.split(" ")[0] + f" ({len(w.split(' ', 1)[1].split(','))} joints)"
+                      for w in words)
+
+
 def plot(rows, path) -> None:
-    """ISE of the three controllers per arm (log scale); arms that did not run are left out."""
+    """ISE per arm (log scale) of BC, FTBCESO and the row's best baseline.
+
+    Rows that did not run are left out. Without other controllers (no ``best_baseline``
+    column), the ISEs of the row's controllers (the paper's three by default).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -601,29 +615,40 @@ def plot(rows, path) -> None:
     import numpy as np
 
     done = [r for r in rows if isinstance(r["ise_bc"], float)]
-    kinds = [k[4:] for k in (rows[0] if rows else COLUMNS) if k.startswith("ise_")]
-    fig, ax = plt.subplots(figsize=(max(6.0, (0.15 * len(kinds) + 0.05) * len(done) + 2), 4.2))
+    keys = rows[0] if rows else COLUMNS
+    best = "best_baseline" in keys
+    kinds = ["bc", "ftbceso", "best"] if best else [k[4:] for k in keys if k.startswith("ise_")]
+
+    def ise(r, kind):
+        if kind == "best":
+            kind = r.get("best_baseline") or ""
+        value = r.get(f"ise_{kind}") if kind else None
+        return max(value, 1e-12) if isinstance(value, float) and math.isfinite(value) else np.nan
+
+    fig, ax = plt.subplots(figsize=(max(6.0, (0.15 * len(kinds) + 0.05) * len(done) + 2), 5.2))
     x = np.arange(len(done))
     width = 0.8 / max(len(kinds), 1)
     palette = plt.get_cmap("tab10")
     for k, kind in enumerate(kinds):
-        values = [max(r[f"ise_{kind}"], 1e-12) if isinstance(r[f"ise_{kind}"], float) else np.nan
-                  for r in done]
-        ax.bar(x + (k - (len(kinds) - 1) / 2) * width, values, width=width,
-               color=palette(k % 10), label=kind.upper())
+        ax.bar(x + (k - (len(kinds) - 1) / 2) * width, [ise(r, kind) for r in done], width=width,
+               color=palette(k % 10),
+               label="best baseline (named under the bar)" if kind == "best" else kind.upper())
     for i, r in enumerate(done):
+        if best and r.get("best_baseline"):
+            ax.annotate(r["best_baseline"], (i + width, ise(r, "best")), fontsize=5,
+                        rotation=90, ha="center", va="bottom")
         if r["ftbceso_exits"]:
             ax.annotate(f"{r['ftbceso_exits']} exits", (i, r["ise_ftbceso"]), fontsize=6,
                         rotation=90, ha="center", va="bottom")
     ax.set_yscale("log")
-    ax.set_xticks(x, [f"{r['arm']} {r.get('flags', '')}".strip() for r in done], rotation=70,
-                  ha="right", fontsize=7)
-    ax.set_ylabel("ISE over 2–30 s [rad²]")
+    ax.set_xticks(x, [f"{r['arm']} {_short_flags(r.get('flags', ''))}".strip() for r in done],
+                  rotation=70, ha="right", fontsize=7)
+    ax.set_ylabel("ISE over 2–30 s [rad², m² on prismatic joints]")
     flagged = sum(bool(r.get("flags")) for r in done)
     ax.set_title(f"Default scenario and gains on {len(done)} arms"
                  + (f" ({flagged} with the flag their refusal named)" if flagged else
                     ", no per-arm flag"))
-    ax.legend(fontsize=8, ncol=3, loc="lower left")
+    ax.legend(fontsize=8, ncol=3, loc="upper left")
     fig.tight_layout()
     save_figure(fig, path, dpi=120)
     plt.close(fig)
