@@ -101,10 +101,12 @@ def test_every_table_of_measured_numbers_in_the_docs_carries_a_provenance_note()
 
 
 def test_readme_survey_table_is_the_committed_survey():
-    """The README's survey table is results/survey/survey.md row for row (no hand-kept copy)."""
+    """The README's survey table is results/survey/survey.md's first one, the per-source
+    summary, row for row (no hand-kept copy; the per-arm table stays in that file)."""
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    table = (ROOT / "results/survey/survey.md").read_text(encoding="utf-8").strip()
-    assert table in readme
+    lines = (ROOT / "results/survey/survey.md").read_text(encoding="utf-8").splitlines()
+    tables = ["\n".join(lines[start:end]) for start, end in _tables(lines)]
+    assert tables and tables[0] in readme
 
 
 def test_write_record_replace_and_find(tmp_path):
