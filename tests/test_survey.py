@@ -242,3 +242,11 @@ def test_ftbcesos_own_failure_is_said_before_the_baselines_that_diverged():
         "FTBCESO leaves the funnel; pdg diverged"
     diverged = {**row, "ise_ftbceso": float("inf")}
     assert arm_status(diverged, ["ftbceso diverged"]) == "ftbceso diverged"
+
+
+def test_an_unknown_set_of_mujoco_controllers_is_an_ftc_pin_error():
+    from ftc_pin.exceptions import InvalidParameter
+    from ftc_pin.experiments.survey import mujoco_kinds
+
+    with pytest.raises(InvalidParameter, match="--mujoco-controllers must be one of ftbceso, best, all"):
+        mujoco_kinds(("bc", "ftbceso"), "most")

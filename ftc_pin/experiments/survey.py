@@ -227,7 +227,10 @@ def not_on_mujoco(row) -> bool:
 def mujoco_kinds(controllers, on_mujoco: str = "ftbceso") -> tuple[str, ...]:
     """The MuJoCo ISE columns' kinds for ``on_mujoco`` (:data:`MUJOCO_SETS`); "best" is a column."""
     if on_mujoco not in MUJOCO_SETS:
-        raise ValueError(f"on_mujoco must be one of {MUJOCO_SETS}, got {on_mujoco!r}")
+        from ftc_pin.exceptions import InvalidParameter
+
+        raise InvalidParameter(f"--mujoco-controllers must be one of {', '.join(MUJOCO_SETS)}, "
+                               f"got {on_mujoco!r}.")
     if on_mujoco == "all":
         return tuple(controllers)
     if on_mujoco == "best":
