@@ -103,10 +103,12 @@ def test_every_table_of_measured_numbers_in_the_docs_carries_a_provenance_note()
 
 
 def test_the_survey_write_up_table_is_the_committed_survey():
-    """docs/results/survey.md's table is results/survey/survey.md row for row (no hand-kept copy)."""
-    write_up = (ROOT / "docs/results/survey.md").read_text(encoding="utf-8")
-    table = (ROOT / "results/survey/survey.md").read_text(encoding="utf-8").strip()
-    assert table in write_up
+    """docs/results/survey.md's table is results/survey/survey.md's first one, the per-source
+    summary, row for row (no hand-kept copy; the per-arm table stays in that file)."""
+    readme = (ROOT / "docs/results/survey.md").read_text(encoding="utf-8")
+    lines = (ROOT / "results/survey/survey.md").read_text(encoding="utf-8").splitlines()
+    tables = ["\n".join(lines[start:end]) for start, end in _tables(lines)]
+    assert tables and tables[0] in readme
 
 
 def test_write_record_replace_and_find(tmp_path):
