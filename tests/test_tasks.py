@@ -247,3 +247,24 @@ def test_joint_waypoints_get_the_end_effector_metrics_too(tmp_path):
     assert m.rests == ((1.0, 1.5), (2.5, 3.0)) and len(m.waypoint_mm) == 3
     summary = write_outputs(run, arm, tmp_path, figures=False)
     assert summary["ee_error"]["ftbceso"]["rests"] == [[1.0, 1.5], [2.5, 3.0]]
+
+
+@pytest.mark.slow
+def test_the_survey_runs_the_task_and_says_which_arm_cannot(tmp_path, capsys):
+    """``survey --task pick-and-place``: the arms that can do it run it, one that cannot is an
+    'error' row naming why, the exit code says so in one line; the record names the task."""
+    import csv
+
+    from ftc_pin.cli.app import main
+    from ftc_pin.provenance import record_for
+
+    out = tmp_path / "sv"
+    rc = main(["survey", "ur5", "double_pendulum", "--task", "pick-and-place", "--duration", "2",
+               "--out", str(out), "-q"])
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("ftc-pin")]
+    rows = {r["arm"]: r for r in csv.DictReader(open(out / "survey.csv"))}
+    assert rows["ur5"]["status"] == "ok"
+    assert rows["double_pendulum"]["status"].startswith("error: the pick-and-place task needs")
+    assert rc == 1 and len(err) == 1 and "could not run the scenario or task" in err[0]
+    assert record_for(out / "survey.csv")["settings"]["task"] == "pick-and-place"
+    assert (out / "report.html").is_file()

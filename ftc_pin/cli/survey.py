@@ -16,6 +16,8 @@ def cmd_survey(args) -> int:
     on MuJoCo (not imported, or diverged there).
     """
     from ftc_pin._outputs import OutputFolder
+    from ftc_pin.cli.args import checked_task
+    from ftc_pin.cli.report import write_page
     from ftc_pin.experiments.survey import (
         default_corpus,
         markdown,
@@ -25,9 +27,11 @@ def cmd_survey(args) -> int:
         survey_files,
         write_table,
     )
+    from ftc_pin.report import REPORT_FILE
 
-    folder = OutputFolder(args.out, command="survey", names=survey_files(args.name),
-                          force=args.force)
+    task = checked_task(args)
+    names = survey_files(args.name) + (() if args.no_report else (REPORT_FILE,))
+    folder = OutputFolder(args.out, command="survey", names=names, force=args.force)
     entries = parse_entries(args.arms) if args.arms else default_corpus()
     if args.limit:
         entries = entries[:args.limit]
@@ -50,15 +54,16 @@ def cmd_survey(args) -> int:
         raise InvalidParameter(f"--mujoco-controllers {on_mujoco} needs --plant mujoco (it says "
                                "which controllers run on the MuJoCo plant).")
     rows = survey(entries, duration=args.duration, engine=args.engine, progress=progress,
-                  controllers=controllers, mujoco=mujoco, on_mujoco=on_mujoco)
+                  controllers=controllers, mujoco=mujoco, on_mujoco=on_mujoco, task=task)
+    settings = {"duration": args.duration, "engine": args.engine, "task": task,
+                "limit": args.limit, "controllers": list(controllers),
+                "plant": ("mujoco " + str(mujoco.as_dict())
+                          if mujoco is not None else "pinocchio only"),
+                "on_mujoco": on_mujoco if mujoco is not None else None,
+                "arms": [e.label for e in entries]}
     with folder:
-        paths = write_table(rows, folder.path, stem=args.name,
-                            settings={"duration": args.duration, "engine": args.engine,
-                                      "limit": args.limit, "controllers": list(controllers),
-                                      "plant": ("mujoco " + str(mujoco.as_dict())
-                                                if mujoco is not None else "pinocchio only"),
-                                      "on_mujoco": on_mujoco if mujoco is not None else None,
-                                      "arms": [e.label for e in entries]})
+        paths = write_table(rows, folder.path, stem=args.name, settings=settings)
+        page = None if args.no_report else write_page(folder.path, settings)
     print(markdown(rows), end="")
     ok = sum(r["status"] == "ok" for r in rows)
     refused = sum(str(r["status"]).startswith("refused") for r in rows)
@@ -68,6 +73,8 @@ def cmd_survey(args) -> int:
           f"{refused} refused at load"
           + (f", {len(off)} not imported by MuJoCo (not run on it)" if mujoco is not None else "")
           + f"; wrote {paths['csv']}, {paths['md']} and {paths['png']}")
+    if page is not None:
+        print(f"report: {page}")
     if ok + refused == len(rows):
         return 0
     print(f"ftc-pin: {_failure_line(rows, loaded, off)}; see {paths['md']}", file=sys.stderr)
@@ -87,11 +94,15 @@ def _failure_line(rows, loaded: int, off: list) -> str:
         return (f"none of the {loaded} arms ran on the MuJoCo plant asked for (--plant mujoco): "
                 f"MuJoCo imported none of them ({listed(off)}; the first: {reason}); fix the "
                 "URDF, or drop --plant mujoco to survey on Pinocchio alone")
+    failed = [str(r["arm"]) for r in rows if str(r["status"]).startswith("error")]
     bad = [str(r["arm"]) for r in rows if r["status"] != "ok"
-           and not str(r["status"]).startswith("refused") and not not_on_mujoco(r)]
+           and not str(r["status"]).startswith(("refused", "error")) and not not_on_mujoco(r)]
     parts = [f"{len(bad)} of {loaded} arms diverged, were degenerate, left the funnel or "
              "did not beat BC "
              f"({listed(bad)})"] if bad else []
+    if failed:
+        parts.append(f"{len(failed)} of {loaded} could not run the scenario or task (an "
+                     f"'error: …' row says why: {listed(failed)})")
     if off:
         parts.append(f"{len(off)} of {loaded} did not run on the MuJoCo plant asked for "
                      f"(not imported: {listed(off)})")
@@ -103,10 +114,12 @@ def register(sub) -> None:
     from ftc_pin.cli.args import (
         add_force,
         add_plant_arguments,
+        add_task_argument,
         controller_list,
         nonnegative_int,
         positive_float,
     )
+    from ftc_pin.cli.report import NO_REPORT_HELP
     from ftc_pin.control.backstepping import PAPER_CONTROLLERS
 
     p = sub.add_parser("survey", help="run the default scenario on many URDFs and tabulate",
@@ -118,6 +131,8 @@ def register(sub) -> None:
                    help="URDF paths or example-robot-data names (default: the built-in corpus of "
                         "real descriptions from example-robot-data and the survey extra's "
                         "packages: pip install 'ftc-pin[survey]')")
+    add_task_argument(p)
+    p.add_argument("--no-report", action="store_true", help=NO_REPORT_HELP)
     p.add_argument("--duration", type=positive_float, default=30.0,
                    help="simulated time per run [s]")
     p.add_argument("--limit", type=nonnegative_int, default=0,

@@ -253,7 +253,8 @@ def columns(controllers=PAPER_THREE, mujoco: bool = False, on_mujoco: str = "ftb
 
 
 def survey_arm(entry: SurveyEntry, *, duration: float = 30.0, engine: str = "auto",
-               controllers=PAPER_THREE, mujoco=None, on_mujoco: str = "ftbceso") -> dict:
+               controllers=PAPER_THREE, mujoco=None, on_mujoco: str = "ftbceso",
+               task: str = "sinusoid") -> dict:
     """One row of the table (see the module docstring); never raises an FtcPinError.
 
     ``controllers``: registered names (BC and FTBCESO among them: the status compares them);
@@ -262,6 +263,8 @@ def survey_arm(entry: SurveyEntry, *, duration: float = 30.0, engine: str = "aut
     (:data:`MUJOCO_SETS`). A row asked for the MuJoCo plant is "ok" only when they ran there
     without diverging; an arm MuJoCo cannot import is "not run on MuJoCo (…)". The entry's
     flags (``--ee``, ``--lock``) are passed to the intake as ``simulate`` passes them.
+    ``task``: the default scenario's task (:data:`~ftc_pin.presets.tasks.TASKS`); an arm the
+    task refuses is an "error: …" row naming why.
     """
     from ftc_pin.model.loading import load_robot
     from ftc_pin.presets.arms import default_gains, default_scenario
@@ -280,7 +283,7 @@ def survey_arm(entry: SurveyEntry, *, duration: float = 30.0, engine: str = "aut
     row.update(nq=robot.nq, nv=robot.nv, locked=len(intake.locked),
                effort_limits=intake.effort_source)
     try:
-        scenario = default_scenario(robot, duration=duration)
+        scenario = default_scenario(robot, duration=duration, task=task)
         gains = default_gains(robot, scenario)
         status = []
         reference = None
@@ -373,14 +376,15 @@ def _mujoco_columns(row, robot, gains, scenario, engine, options, reference, kin
 
 
 def survey(entries, *, duration: float = 30.0, engine: str = "auto", progress=None,
-           controllers=PAPER_THREE, mujoco=None, on_mujoco: str = "ftbceso") -> list[dict]:
+           controllers=PAPER_THREE, mujoco=None, on_mujoco: str = "ftbceso",
+           task: str = "sinusoid") -> list[dict]:
     """Rows of :func:`survey_arm` for ``entries``; ``progress(i, n, label)`` before each arm."""
     rows = []
     for i, entry in enumerate(entries):
         if progress is not None:
             progress(i, len(entries), entry.label)
         rows.append(survey_arm(entry, duration=duration, engine=engine, controllers=controllers,
-                               mujoco=mujoco, on_mujoco=on_mujoco))
+                               mujoco=mujoco, on_mujoco=on_mujoco, task=task))
     return rows
 
 
