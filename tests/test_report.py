@@ -273,7 +273,7 @@ def survey_dir(tmp_path_factory):
 
     out = tmp_path_factory.mktemp("report") / "survey"
     assert main(["survey", str(two_link_urdf()), "ur5", "--duration", "1", "--out", str(out),
-                 "-q"]) == 0
+                 "-q", "--no-report"]) == 0
     return out
 
 
