@@ -330,3 +330,16 @@ def test_the_survey_page_in_a_real_browser(survey_dir, tmp_path, capsys):
     assert widths and all(w > 0 for w in widths)
     assert (before, after, sources) == (2, 1, ["example-robot-data"])
     assert not [u for u in requested if u.startswith(("http:", "https:", "ws:", "wss:"))]
+
+
+@pytest.mark.slow
+def test_a_simulate_page_links_its_bags(tmp_path, capsys):
+    """The page lists the folder's ROS 2 bags (and a replay.html when there is one) as links."""
+    out = tmp_path / "sim"
+    rc, _, _ = _cli(["simulate", "--paper", "--duration", "0.3", "--controller", "bc,ftbceso",
+                     "--bag", "--out", out, "-q"], capsys)
+    assert rc == 0
+    html = (out / "report.html").read_text()
+    for c in ("bc", "ftbceso"):
+        assert f'href="{c}_bag/"' in html and (out / f"{c}_bag").is_dir()
+    assert "replay.html" not in html                      # none was made: none is linked

@@ -58,6 +58,8 @@ class ResultFolder:
         campaign: a campaign's ``campaign.json`` ``campaign`` table, or {}.
         metrics: a simulate run's ``metrics.json``, or {}.
         tables: a survey's tables: (file name, header, rows as lists of strings) each.
+        links: (label, relative href) of the folder's other outputs to open beside the page:
+            the 3-D replay (``replay.html``, vouched for by the manifest) and ROS 2 bag folders.
     """
 
     path: Path
@@ -71,6 +73,7 @@ class ResultFolder:
     campaign: dict
     metrics: dict
     tables: tuple = ()
+    links: tuple = ()
 
 
 def verified(path: Path) -> Path:
@@ -109,6 +112,19 @@ def _command(path: Path) -> str:
     return str(rec.get("command", "")) if rec else ""
 
 
+def _links(folder: Path) -> tuple:
+    """The replay page and the bag folders of ``folder`` (module docstring of ResultFolder)."""
+    out = []
+    replay = folder / "replay.html"
+    if replay.is_file():
+        verified(replay)
+        out.append(("the run in 3-D (meshcat, offline)", "replay.html"))
+    for bag in sorted(p for p in folder.glob("*_bag") if p.is_dir()):
+        out.append((f"ROS 2 bag of {bag.name.removesuffix('_bag')} (Foxglove, PlotJuggler)",
+                    f"{bag.name}/"))
+    return tuple(out)
+
+
 def result_folder(path) -> Path:
     """``path`` as a folder to report on (the input, checked before the page's output path)."""
     folder = Path(path)
@@ -136,13 +152,15 @@ def read_folder(path) -> ResultFolder:
                                            f"samples × {', '.join(campaign.get('controllers', []))}")
         return ResultFolder(folder, CAMPAIGN, title, command,
                             tuple(records), _figures(folder), league, rows,
-                            campaign if isinstance(campaign, dict) else {}, {})
+                            campaign if isinstance(campaign, dict) else {}, {},
+                            links=_links(folder))
     if (folder / "metrics.json").is_file():
         metrics = _json(folder / "metrics.json")
         names = ", ".join(metrics.get("controllers", {}))
         title = f"{metrics.get('robot', folder.name)}: {names} for {metrics.get('duration')} s"
         return ResultFolder(folder, SIMULATE, title, _command(folder / "metrics.json"),
-                            tuple(records), _figures(folder), {}, (), {}, metrics)
+                            tuple(records), _figures(folder), {}, (), {}, metrics,
+                            links=_links(folder))
     tables = survey_tables(folder)
     if tables:
         arms = sum(len(rows) for _, _, rows in tables)

@@ -160,7 +160,7 @@ def _survey(folder: ResultFolder) -> list[dict]:
 
 def context(folder: ResultFolder) -> dict:
     """What the template renders for ``folder``."""
-    base = {"folder": folder, "kind": folder.kind, "title": folder.title,
+    base = {"folder": folder, "kind": folder.kind, "title": folder.title, "links": folder.links,
             "command": folder.command, "figures": folder.figures, "level": LEVEL,
             "record": folder.records[-1] if folder.records else {}}
     if folder.kind == SURVEY:
