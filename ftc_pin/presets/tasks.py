@@ -40,11 +40,11 @@ sampler of a campaign places faults in both (``Campaign``: half the onsets in ea
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from ftc_pin._validation import number
 from ftc_pin.control.ee_path import EndEffectorPath
 from ftc_pin.exceptions import InvalidParameter, InvalidReference, UnreachablePath
 
@@ -82,17 +82,12 @@ class PickAndPlace:
 
     def __post_init__(self):
         for name in ("span", "drop", "speed", "min_move", "grasp", "dwell"):
-            x = getattr(self, name)
-            if isinstance(x, bool) or not isinstance(x, (int, float)) or not (
-                    math.isfinite(x) and x > 0):
-                raise InvalidParameter(f"PickAndPlace.{name} must be a finite number > 0, "
-                                       f"got {x!r}.")
-        if not 0 < self.shrink < 1:
-            raise InvalidParameter(f"PickAndPlace.shrink must lie in (0, 1), got {self.shrink!r}.")
-        if isinstance(self.attempts, bool) or not isinstance(self.attempts, int) or \
-                self.attempts < 0:
-            raise InvalidParameter(f"PickAndPlace.attempts must be an integer >= 0, got "
-                                   f"{self.attempts!r}.")
+            number(f"PickAndPlace.{name}", getattr(self, name), low=0.0, low_open=True)
+        number("PickAndPlace.shrink", self.shrink, low=0.0, low_open=True, high=1.0)
+        if self.shrink == 1.0:
+            raise InvalidParameter("PickAndPlace.shrink must be < 1 (the sizes must shrink), "
+                                   "got 1.0.")
+        number("PickAndPlace.attempts", self.attempts, low=0, integer=True)
 
 
 def _unit(x: np.ndarray) -> np.ndarray:

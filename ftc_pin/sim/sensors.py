@@ -61,24 +61,13 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ftc_pin._validation import number
 from ftc_pin.exceptions import InvalidParameter
 
 #: Sensor fault kinds (module docstring, step 1) and their codes in a :class:`MeasurementPack`.
 SENSOR_FAULT_KINDS = ("offset", "drift", "stuck", "dropout", "spike")
 _OFFSET, _DRIFT, _STUCK, _DROPOUT, _SPIKE = range(5)
 VELOCITY_ESTIMATES = ("exact", "difference")
-
-
-def _number(name: str, value, *, low: float = 0.0, strict: bool = False,
-            infinite: bool = False) -> float:
-    bad = isinstance(value, bool) or not isinstance(value, (int, float))
-    x = math.nan if bad else float(value)
-    ok = (not bad and not math.isnan(x) and (math.isfinite(x) or infinite)
-          and (x > low if strict else x >= low))
-    if not ok:
-        bound = f"> {low:g}" if strict else f">= {low:g}"
-        raise InvalidParameter(f"{name} must be a number {bound}, got {value!r}.")
-    return x
 
 
 @dataclass(frozen=True)
@@ -109,21 +98,19 @@ class SensorFault:
         if self.joint is not None and not isinstance(self.joint, str):
             raise InvalidParameter(f"sensor fault joint must be a joint name or None, got "
                                    f"{self.joint!r}.")
-        onset = _number("sensor fault onset", self.onset)
-        end = _number("sensor fault end", self.end, infinite=True)
+        onset = number("sensor fault onset", self.onset, low=0.0, unit="s")
+        end = number("sensor fault end", self.end, low=0.0, allow_inf=True, unit="s")
         if end <= onset:
             raise InvalidParameter(f"sensor fault end ({end:g} s) must be after its onset "
                                    f"({onset:g} s).")
         if self.kind == "dropout" and not math.isfinite(end):
             raise InvalidParameter("a dropout holds the last reading for a window: give its "
                                    "end (a reading frozen for good is kind = \"stuck\").")
-        value = float(self.value)
-        if not math.isfinite(value):
-            raise InvalidParameter(f"sensor fault value must be finite, got {self.value!r}.")
         object.__setattr__(self, "onset", onset)
         object.__setattr__(self, "end", end)
-        object.__setattr__(self, "value", value)
-        object.__setattr__(self, "period", _number("spike period", self.period, strict=True))
+        object.__setattr__(self, "value", number("sensor fault value", self.value))
+        object.__setattr__(self, "period", number("spike period", self.period, low=0.0,
+                                                  low_open=True, unit="s"))
 
 
 @dataclass(frozen=True)
@@ -158,33 +145,29 @@ class SensorModel:
     seed: int = 0
 
     def __post_init__(self):
-        bits = self.encoder_bits
-        if bits is not None and (isinstance(bits, bool) or not isinstance(bits, int)
-                                 or not 1 <= bits <= 52):
-            raise InvalidParameter(f"encoder_bits must be an integer in 1 … 52, or None, got "
-                                   f"{bits!r}.")
+        if self.encoder_bits is not None:
+            number("encoder_bits", self.encoder_bits, low=1, high=52, integer=True)
         if self.linear_resolution is not None:
             object.__setattr__(self, "linear_resolution",
-                               _number("linear_resolution", self.linear_resolution, strict=True))
+                               number("linear_resolution", self.linear_resolution, low=0.0,
+                                      low_open=True, unit="m"))
         if self.velocity not in VELOCITY_ESTIMATES:
             raise InvalidParameter(f"velocity must be one of {', '.join(VELOCITY_ESTIMATES)}, "
                                    f"got {self.velocity!r}.")
         for name in ("position_noise", "force_noise"):
-            object.__setattr__(self, name, _number(name, getattr(self, name)))
+            object.__setattr__(self, name, number(name, getattr(self, name), low=0.0))
         object.__setattr__(self, "velocity_cutoff",
-                           _number("velocity_cutoff", self.velocity_cutoff, strict=True))
+                           number("velocity_cutoff", self.velocity_cutoff, low=0.0,
+                                  low_open=True, unit="Hz"))
         for name in ("force_bias", "friction_error"):
-            object.__setattr__(self, name, _number(name, getattr(self, name), low=-1.0,
-                                                   strict=True))
-        d = self.delay
-        if isinstance(d, bool) or not isinstance(d, int) or d < 0:
-            raise InvalidParameter(f"delay must be a whole number of periods >= 0, got {d!r}.")
+            object.__setattr__(self, name, number(name, getattr(self, name), low=-1.0,
+                                                  low_open=True))
+        number("delay", self.delay, low=0, integer=True, unit="periods")
         faults = tuple(self.faults)
         if not all(isinstance(f, SensorFault) for f in faults):
             raise InvalidParameter("faults must be SensorFault entries.")
         object.__setattr__(self, "faults", faults)
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise InvalidParameter(f"seed must be an integer >= 0, got {self.seed!r}.")
+        number("seed", self.seed, low=0, integer=True)
 
     @property
     def is_ideal(self) -> bool:
