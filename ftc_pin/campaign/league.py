@@ -83,6 +83,7 @@ def league(rows: list, controllers: Sequence[str], *, reference: str = "ftbceso"
         raise CampaignError(f"no rows for {', '.join(empty)}: run the campaign with them first.")
     samples = sorted(set.intersection(*(set(rs) for rs in by.values())))
     ref_ise = np.array([run_score(by[reference][s], "ise") for s in samples])
+    columns = league_columns(rows)
     out: dict = {"_reference": reference, "_samples": len(samples)}
     for c in controllers:
         rs = [by[c][s] for s in samples]
@@ -90,7 +91,7 @@ def league(rows: list, controllers: Sequence[str], *, reference: str = "ftbceso"
                        "diverged": sum(r["status"] == "diverged" for r in rs),
                        "degenerate": sum(r["status"] == "degenerate" for r in rs),
                        "error": sum(r["status"] == "error" for r in rs)}
-        for column, label, _, how in league_columns(rows):
+        for column, label, _, how in columns:
             values = np.array([run_score(r, column) for r in rs])
             if how == "mean":
                 finite = values[np.isfinite(values)]

@@ -401,6 +401,19 @@ def ee_path_reference(model, path: EndEffectorPath) -> PathSolution:
                         float(np.sqrt(np.mean(residuals ** 2))), float(angles.max()))
 
 
+def ee_positions(model, q: np.ndarray) -> np.ndarray:
+    """p(q_k) for each row of q (T, nq), shape (T, 3) [m] (Pinocchio's forward kinematics)."""
+    import pinocchio as pin
+
+    pm, frame = model.model, model.ee_frame_id
+    data = pm.createData()
+    out = np.empty((q.shape[0], 3))
+    for k in range(q.shape[0]):
+        pin.framesForwardKinematics(pm, data, q[k])
+        out[k] = data.oMf[frame].translation
+    return out
+
+
 def ee_tracking_error(result, model, path: EndEffectorPath,
                       window: tuple[float, float] | None = None) -> tuple[float, float]:
     """(max, RMS) over a run of ‖p(q(t)) − p_d(t)‖ [m], the end-effector tracking error.
@@ -423,6 +436,5 @@ def ee_tracking_error(result, model, path: EndEffectorPath,
     t, q = t[finite], q[finite]
     if t.size == 0:
         return math.nan, math.nan
-    achieved = np.array([model.ee_position(qk) for qk in q])
-    dist = np.linalg.norm(achieved - path.desired(model, t), axis=1)
+    dist = np.linalg.norm(ee_positions(model, q) - path.desired(model, t), axis=1)
     return float(dist.max()), float(np.sqrt(np.mean(dist ** 2)))

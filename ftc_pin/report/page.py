@@ -126,9 +126,8 @@ def run_columns(rows) -> tuple:
     return RUN_COLUMNS + (TASK_RUN_COLUMNS if task else ())
 
 
-def _runs(folder: ResultFolder) -> list[dict]:
+def _runs(folder: ResultFolder, columns) -> list[dict]:
     out = []
-    columns = run_columns(folder.rows)
     for r in folder.rows:
         out.append({"controller": r["controller"], "fault": r["fault_kind"],
                     "status": r["status"], "error": r.get("error") or "",
@@ -167,9 +166,10 @@ def context(folder: ResultFolder) -> dict:
         return {**base, "surveys": _survey(folder), "robot": {}}
     if folder.kind == CAMPAIGN:
         league, reference = _league(folder)
-        runs = _runs(folder)
+        columns = run_columns(folder.rows)
+        runs = _runs(folder, columns)
         return {**base, "league": league, "reference": reference, "runs": runs,
-                "run_headers": [(h, u) for _, h, u in run_columns(folder.rows)],
+                "run_headers": [(h, u) for _, h, u in columns],
                 "controllers": sorted({r["controller"] for r in runs}),
                 "faults": sorted({r["fault"] for r in runs}),
                 "statuses": sorted({r["status"] for r in runs}),

@@ -30,6 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ftc_pin.control.ee_path import ee_positions
+
 #: The settling band [m] (module docstring).
 DEFAULT_BAND = 1e-3
 
@@ -85,19 +87,6 @@ class TaskMetrics:
                 "rests": [list(r) for r in self.rests],
                 "settling_s": [safe(s) for s in self.settling_s],
                 "unsettled": self.unsettled, "band_mm": self.band_mm}
-
-
-def ee_positions(model, q: np.ndarray) -> np.ndarray:
-    """p(q_k) for each row of q (T, nq), shape (T, 3) [m] (Pinocchio's forward kinematics)."""
-    import pinocchio as pin
-
-    pm, frame = model.model, model.ee_frame_id
-    data = pm.createData()
-    out = np.empty((q.shape[0], 3))
-    for k in range(q.shape[0]):
-        pin.framesForwardKinematics(pm, data, q[k])
-        out[k] = data.oMf[frame].translation
-    return out
 
 
 def has_task_metrics(reference, model) -> bool:
@@ -172,4 +161,4 @@ def _settling(t: np.ndarray, dist: np.ndarray, a: float, b: float, band: float) 
     return float(t[span[last + 1]] - a)
 
 
-__all__ = ["DEFAULT_BAND", "TaskMetrics", "ee_positions", "has_task_metrics", "task_metrics"]
+__all__ = ["DEFAULT_BAND", "TaskMetrics", "has_task_metrics", "task_metrics"]
