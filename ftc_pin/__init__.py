@@ -2,7 +2,7 @@
 
 The pieces most users need are re-exported here and imported on first use (PEP 562), so that
 ``import ftc_pin.exceptions`` or ``import ftc_pin._validation`` loads neither Pinocchio nor
-numba; see the README for the map of modules.
+numba; docs/architecture.md is the map of modules.
 """
 
 from __future__ import annotations
@@ -31,6 +31,9 @@ _EXPORTS = {
     "MujocoPlant": "ftc_pin.plant.mujoco_plant",
     "ObserverGains": "ftc_pin.control.observer",
     "ControllerStepper": "ftc_pin.sim.stepper",
+    "DesiredState": "ftc_pin.sim.stepper",
+    "PickAndPlace": "ftc_pin.presets.tasks",
+    "pick_and_place": "ftc_pin.presets.tasks",
     "Campaign": "ftc_pin.campaign.campaign",
     "run_campaign": "ftc_pin.campaign.run",
     "register_controller": "ftc_pin.control.registry",
@@ -100,9 +103,10 @@ if TYPE_CHECKING:   # for type checkers and IDEs: the same names, eagerly
     from ftc_pin.model.two_link import TwoLinkParameters, TwoLinkPointMass  # noqa: F401
     from ftc_pin.plant.mujoco_plant import MujocoOptions, MujocoPlant  # noqa: F401
     from ftc_pin.presets.paper import PAPER_GAINS  # noqa: F401
+    from ftc_pin.presets.tasks import PickAndPlace, pick_and_place  # noqa: F401
     from ftc_pin.resources import two_link_urdf, urdf_dir  # noqa: F401
     from ftc_pin.sim.metrics import run_metrics  # noqa: F401
     from ftc_pin.sim.result import SimResult  # noqa: F401
     from ftc_pin.sim.scenario import Scenario, paper_scenario  # noqa: F401
     from ftc_pin.sim.simulator import simulate  # noqa: F401
-    from ftc_pin.sim.stepper import ControllerStepper  # noqa: F401
+    from ftc_pin.sim.stepper import ControllerStepper, DesiredState  # noqa: F401

@@ -76,6 +76,22 @@ def _git(*args: str) -> str | None:
     return proc.stdout if proc.returncode == 0 else None
 
 
+#: the commit the source tree was at when the command started (:func:`remember_start`)
+_STARTED: dict[str, str | None] = {}
+
+
+def remember_start() -> None:
+    """Note the commit the command starts from (``ftc-pin``'s entry calls it first).
+
+    A record is written at the end of a command; if the tree moved to another commit while it
+    ran (a checkout, a merge), the files come from the code of the start, and maybe some of
+    the new code imported late: :func:`git_state` then names the start's commit and says
+    dirty, never the commit the tree moved to.
+    """
+    head = _git("rev-parse", "HEAD")
+    _STARTED["head"] = None if head is None else head.strip()
+
+
 def git_state(outputs=None) -> tuple[str | None, bool | None]:
     """(commit, dirty) of the source tree ftc_pin runs from; (None, None) outside a git checkout.
 
@@ -84,6 +100,9 @@ def git_state(outputs=None) -> tuple[str | None, bool | None]:
             are tracked files a regeneration necessarily changes).
     """
     head = _git("rev-parse", "HEAD")
+    start = _STARTED.get("head")
+    if head is not None and start is not None and head.strip() != start:
+        return start, True             # the tree moved under the running command
     if head is None:
         return None, None
     status = _git("status", "--porcelain", "--untracked-files=no")
@@ -97,6 +116,39 @@ def git_state(outputs=None) -> tuple[str | None, bool | None]:
             skip = None
     changed = [line[3:] for line in status.splitlines() if line.strip()]
     return head.strip(), any(not (skip and path.startswith(skip)) for path in changed)
+
+
+def project_path(path) -> str:
+    """``path`` as a result file names it: relative to the project's root when inside it.
+
+    A result published from one machine must not carry that machine's folders; a path outside
+    the project (a user's own URDF) is kept as given.
+    """
+    try:
+        return Path(path).resolve().relative_to(_SOURCE_ROOT).as_posix()
+    except ValueError:
+        return str(path)
+
+
+def project_command(command: str, *, folder=None) -> str:
+    """``command`` as a published result shows it: no folder of the machine that ran it.
+
+    Each absolute path among its words (or after ``--option=``) is made relative to the
+    project's root when inside it (:func:`project_path`); ``folder``, the command's output
+    folder, is named by its name alone when it lies outside the project. Other words,
+    relative paths included, are kept as they are.
+    """
+    out = None if folder is None else Path(folder).resolve()
+    words = []
+    for word in command.split(" "):
+        head, eq, value = word.partition("=") if word.startswith("--") else ("", "", word)
+        if os.path.isabs(value):
+            shown = project_path(value)
+            if os.path.isabs(shown) and out is not None and Path(value).resolve() == out:
+                shown = out.name
+            word = f"{head}{eq}{shown}"
+        words.append(word)
+    return " ".join(words)
 
 
 def command_line(argv: Iterable[str] | None = None) -> str:

@@ -34,8 +34,10 @@ def _written(path, data, command="campaign"):
         write_bytes(path, data.encode() if isinstance(data, str) else data)
 #: Folders of committed results (every file in them is a result).
 RESULT_DIRS = ("results", "docs/studies", "docs/figures")
-#: Markdown files whose tables of measured numbers must each carry a provenance note.
-RESULT_DOCS = ("README.md", "docs/recovery.md")
+#: Markdown files whose tables of measured numbers must each carry a provenance note: the
+#: README, docs/recovery.md and the write-ups of docs/results/.
+RESULT_DOCS = ("README.md", "docs/recovery.md",
+               *sorted(p.relative_to(ROOT).as_posix() for p in (ROOT / "docs/results").glob("*.md")))
 NOTE = re.compile(r"Provenance: `[^`]+` — ftc_pin \S+, (commit [0-9a-f]{10}|no git commit)")
 
 
@@ -100,11 +102,13 @@ def test_every_table_of_measured_numbers_in_the_docs_carries_a_provenance_note()
     assert not bad, "tables of results without a provenance note right after them:\n" + "\n".join(bad)
 
 
-def test_readme_survey_table_is_the_committed_survey():
-    """The README's survey table is results/survey/survey.md row for row (no hand-kept copy)."""
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    table = (ROOT / "results/survey/survey.md").read_text(encoding="utf-8").strip()
-    assert table in readme
+def test_the_survey_write_up_table_is_the_committed_survey():
+    """docs/results/survey.md's table is results/survey/survey.md's first one, the per-source
+    summary, row for row (no hand-kept copy; the per-arm table stays in that file)."""
+    readme = (ROOT / "docs/results/survey.md").read_text(encoding="utf-8")
+    lines = (ROOT / "results/survey/survey.md").read_text(encoding="utf-8").splitlines()
+    tables = ["\n".join(lines[start:end]) for start, end in _tables(lines)]
+    assert tables and tables[0] in readme
 
 
 def test_write_record_replace_and_find(tmp_path):
@@ -330,3 +334,23 @@ def test_a_second_file_published_into_a_folder_needs_no_force(tmp_path, capsys):
     rc, out, err = _publish(["publish", src, results / "b.md"], capsys)
     assert rc == 0 and err == [], err
     assert sorted(f for r in read_provenance(results) for f in r["files"]) == ["a.md", "b.md"]
+
+
+def test_a_tree_moved_under_a_running_command_is_recorded_as_the_start_and_dirty(tmp_path,
+                                                                                    monkeypatch):
+    """The record names the commit the command started from, and dirty, if HEAD moved since."""
+    import ftc_pin.provenance as prov
+
+    heads = iter(["a" * 40 + "\n", "b" * 40 + "\n"])
+    monkeypatch.setattr(prov, "_git", lambda *a: next(heads) if a[0] == "rev-parse" else "")
+    monkeypatch.setattr(prov, "_STARTED", {})
+    prov.remember_start()                       # HEAD = aaa… at the start
+    assert prov.git_state() == ("a" * 40, True)   # HEAD = bbb… at the end
+
+
+def test_the_pick_and_place_write_up_holds_the_committed_leagues():
+    """docs/results/pick_and_place.md holds each arm's league.md verbatim (no hand-kept copy)."""
+    write_up = (ROOT / "docs/results/pick_and_place.md").read_text(encoding="utf-8")
+    for arm in ("ur5", "panda"):
+        table = (ROOT / "results/pick_and_place" / arm / "league.md").read_text(encoding="utf-8")
+        assert table.strip() in write_up, arm

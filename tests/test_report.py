@@ -202,6 +202,9 @@ def test_campaign_and_simulate_write_their_page_unless_told_not_to(tmp_path, cap
     rc, out, _ = _cli([*base, "--runs", "2"], capsys)
     assert rc == 0 and f"report: {camp / 'report.html'}" in out
     assert _cli(["report", "--force", camp], capsys)[0] == 0
+    page_record = record_for(camp / "report.html")          # the report's own record now
+    assert page_record["files"] == ["report.html"] and "of" in page_record["settings"]
+    assert "report.html" not in record_for(camp / "runs.csv")["files"]
     rc, out, _ = _cli([*base, "--runs", "3"], capsys)                 # resumed: one more sample
     assert rc == 0 and "report:" in out
     html = (camp / "report.html").read_text()
@@ -261,3 +264,82 @@ def test_the_page_in_a_real_browser(campaign_copy, tmp_path, capsys):
     leaving = [u for u in requested if u.startswith(("http:", "https:", "ws:", "wss:"))]
     assert leaving == [], leaving
     assert (tmp_path / "report.png").stat().st_size > 10_000
+
+
+@pytest.fixture(scope="module")
+def survey_dir(tmp_path_factory):
+    """A two-arm survey's folder, as ``ftc-pin survey`` writes it."""
+    from ftc_pin.resources import two_link_urdf
+
+    out = tmp_path_factory.mktemp("report") / "survey"
+    assert main(["survey", str(two_link_urdf()), "ur5", "--duration", "1", "--out", str(out),
+                 "-q", "--no-report"]) == 0
+    return out
+
+
+@pytest.mark.slow
+def test_the_report_of_a_survey(survey_dir, tmp_path, capsys):
+    folder = shutil.copytree(survey_dir, tmp_path / "survey")
+    rc, _, err = _cli(["report", folder], capsys)
+    assert rc == 0 and err == []
+    html = (folder / "report.html").read_text()
+    rows = list(read_csv_rows(folder / "survey.csv"))
+    assert html.count('<tr data-source="') == len(rows) == 2
+    for row in rows:
+        assert f">{row['arm']}<" in html and f"{float(row['ise_ftbceso']):.4g}" in html
+    assert html.count("data:image/png;base64,") == len(list(folder.glob("*.png")))
+    with (folder / "survey.csv").open("a") as fh:      # a row added by hand: refused
+        fh.write("fake,mine,1,1,0,urdf,0,0,0,0,0,ok\n")
+    rc, _, err = _cli(["report", "--force", folder], capsys)
+    assert rc == 2 and len(err) == 1 and "survey.csv" in err[0]
+
+
+def read_csv_rows(path):
+    import csv
+
+    with open(path, newline="") as fh:
+        yield from csv.DictReader(fh)
+
+
+@pytest.mark.render
+@pytest.mark.slow
+def test_the_survey_page_in_a_real_browser(survey_dir, tmp_path, capsys):
+    """The survey's page offline in headless Chromium: no console error, its image decoded, the
+    source filter leaving the rows of one source, a header click sorting a column."""
+    from ftc_pin.render.browser import Chromium
+
+    folder = shutil.copytree(survey_dir, tmp_path / "survey")
+    assert _cli(["report", folder], capsys)[0] == 0
+    with Chromium((1280, 1000), 60.0, network_log=True) as browser:
+        browser.set_offline()
+        browser.open((folder / "report.html").resolve().as_uri(),
+                     "document.readyState === 'complete'")
+        severe = [e for e in browser.driver.get_log("browser") if e.get("level") == "SEVERE"]
+        widths = browser.evaluate("Array.from(document.images).map(i => i.naturalWidth)")
+        shown = "document.querySelectorAll('#survey-1 tbody tr:not([hidden])').length"
+        before = browser.evaluate(shown)
+        browser.evaluate("(() => { const s = document.getElementById('f-source-1');"
+                         " s.value = 'example-robot-data'; s.dispatchEvent(new Event('change'));"
+                         " return 1; })()")
+        after = browser.evaluate(shown)
+        sources = browser.evaluate("Array.from(document.querySelectorAll('#survey-1 tbody "
+                                   "tr:not([hidden])')).map(r => r.dataset.source)")
+        browser.driver.save_screenshot(str(tmp_path / "survey.png"))
+        requested = browser.requested_urls()
+    assert severe == [], severe
+    assert widths and all(w > 0 for w in widths)
+    assert (before, after, sources) == (2, 1, ["example-robot-data"])
+    assert not [u for u in requested if u.startswith(("http:", "https:", "ws:", "wss:"))]
+
+
+@pytest.mark.slow
+def test_a_simulate_page_links_its_bags(tmp_path, capsys):
+    """The page lists the folder's ROS 2 bags (and a replay.html when there is one) as links."""
+    out = tmp_path / "sim"
+    rc, _, _ = _cli(["simulate", "--paper", "--duration", "0.3", "--controller", "bc,ftbceso",
+                     "--bag", "--out", out, "-q"], capsys)
+    assert rc == 0
+    html = (out / "report.html").read_text()
+    for c in ("bc", "ftbceso"):
+        assert f'href="{c}_bag/"' in html and (out / f"{c}_bag").is_dir()
+    assert "replay.html" not in html                      # none was made: none is linked

@@ -52,7 +52,7 @@ import numpy as np
 from ftc_pin._validation import given, numeric_array
 from ftc_pin.control.recorded import RecordedReference
 from ftc_pin.control.reference import ReferenceSample, position_ranges
-from ftc_pin.control.waypoints import quintic
+from ftc_pin.control.waypoints import motion_intervals, quintic, rest_intervals
 from ftc_pin.exceptions import InvalidReference, UnreachablePath
 
 SHAPES = ("line", "circle", "waypoints")
@@ -242,6 +242,21 @@ class EndEffectorPath:
         """p_d(t) for ``model`` (the offsets plus p_h), shape (n, 3) [m]."""
         return self.home_position(model) + self.offsets(t)
 
+    def rests(self, duration: float) -> list[tuple[float, float]]:
+        """The (start, end) [s] of each rest within [0, duration] (:func:`rest_intervals`)."""
+        if self.shape != "waypoints":
+            return [(self.final_time, float(duration))] if self.final_time < duration else []
+        return rest_intervals(self.points, self.times, duration)
+
+    def motions(self, duration: float) -> list[tuple[float, float]]:
+        """The complement of :meth:`rests` in [0, duration]: the moves."""
+        return motion_intervals(self.rests(duration), duration)
+
+    @property
+    def waypoint_times(self) -> np.ndarray:
+        """The times [s] the path arrives at each of its points after the first (its end)."""
+        return self.times[1:] if self.shape == "waypoints" else np.array([self.final_time])
+
     # ------------------------------------------------------------- reference
 
     def solve(self, model) -> PathSolution:
@@ -386,6 +401,19 @@ def ee_path_reference(model, path: EndEffectorPath) -> PathSolution:
                         float(np.sqrt(np.mean(residuals ** 2))), float(angles.max()))
 
 
+def ee_positions(model, q: np.ndarray) -> np.ndarray:
+    """p(q_k) for each row of q (T, nq), shape (T, 3) [m] (Pinocchio's forward kinematics)."""
+    import pinocchio as pin
+
+    pm, frame = model.model, model.ee_frame_id
+    data = pm.createData()
+    out = np.empty((q.shape[0], 3))
+    for k in range(q.shape[0]):
+        pin.framesForwardKinematics(pm, data, q[k])
+        out[k] = data.oMf[frame].translation
+    return out
+
+
 def ee_tracking_error(result, model, path: EndEffectorPath,
                       window: tuple[float, float] | None = None) -> tuple[float, float]:
     """(max, RMS) over a run of ‖p(q(t)) − p_d(t)‖ [m], the end-effector tracking error.
@@ -408,6 +436,5 @@ def ee_tracking_error(result, model, path: EndEffectorPath,
     t, q = t[finite], q[finite]
     if t.size == 0:
         return math.nan, math.nan
-    achieved = np.array([model.ee_position(qk) for qk in q])
-    dist = np.linalg.norm(achieved - path.desired(model, t), axis=1)
+    dist = np.linalg.norm(ee_positions(model, q) - path.desired(model, t), axis=1)
     return float(dist.max()), float(np.sqrt(np.mean(dist ** 2)))
