@@ -153,3 +153,88 @@ def test_a_pip_installed_plugin_is_listed_and_runs(tmp_path):
     table = next(out.glob("*.csv"))
     plugin_rows = [r for r in read_table(table) if r["controller"] == "plugin_pd"]
     assert len(plugin_rows) == 4 and all(r["status"] == "ok" for r in plugin_rows)
+
+
+#: the built-in computed torque re-written as a user would, plain Python on numpy (issue 33's
+#: parity check): its gains are read from the built-in's, per joint
+CTC_TWIN = textwrap.dedent('''
+    from typing import NamedTuple
+    import numpy as np
+    import ftc_pin
+
+    class TwinCTC(NamedTuple):
+        kp: np.ndarray
+        kd: np.ndarray
+
+    def twin_ctc(x, p, memory, out):
+        a = x.a_ref - p.kd * (x.v - x.v_ref) - p.kp * x.e
+        for i in range(a.shape[0]):          # M a + C v + G in the built-in's summation order
+            s = x.G[i]
+            for j in range(a.shape[0]):
+                s += x.M[i, j] * a[j] + x.C[i, j] * x.v[j]
+            out[0, i] = s
+
+    def gains_of(model, gains):
+        built_in = gains.controller("ctc", model).law_params
+        return TwinCTC(np.array(built_in.kp), np.array(built_in.kd))
+
+    ftc_pin.register_law("twin_ctc", twin_ctc, gains_of, summary="CTC, plain Python")
+''')
+
+
+@pytest.mark.slow
+def test_the_built_in_ctc_as_a_plain_python_file_law_gives_its_trajectory(tmp_path, arm_models):
+    """UR5, the default 30 s scenario: the plain-Python twin of CTC, loaded from a file and run
+    by the Python engine, tracks the compiled built-in's trajectory to 1e-12 rad."""
+    from ftc_pin.presets.arms import default_gains, default_scenario
+
+    path = tmp_path / "twin_ctc.py"
+    path.write_text(CTC_TWIN)
+    name = parse_controller(f"{path}:twin_ctc")
+    arm = arm_models["ur5"]
+    scenario = default_scenario(arm)
+    gains = default_gains(arm, scenario)
+    from ftc_pin.control.port import is_compiled
+
+    twin_controller = gains.controller(name, arm)
+    assert not is_compiled(type(twin_controller.law_params))       # the Python engine runs it
+    built_in = simulate(gains.controller("ctc", arm), scenario, engine="compiled")
+    twin = simulate(twin_controller, scenario)
+    assert built_in.divergence is None and twin.divergence is None
+    gap = np.max(np.abs(twin.arrays["q"] - built_in.arrays["q"]))
+    assert gap <= 1e-12, gap
+
+
+def test_a_pip_installed_plugin_runs_on_a_dask_local_cluster(tmp_path):
+    """The plugin package, installed into a folder of its own, runs in a 4-run campaign on a
+    real Dask LocalCluster of two worker processes, which find it by its entry point."""
+    target = tmp_path / "site"
+    install = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps",
+                              "--no-build-isolation", "--target", str(target), str(PLUGIN)],
+                             capture_output=True, text=True)
+    assert install.returncode == 0, install.stderr
+    script = textwrap.dedent(f'''
+        import logging, distributed
+        from ftc_pin import paper_scenario
+        from ftc_pin.campaign import Campaign, read_table
+        from ftc_pin.campaign.run import run_campaign
+        from ftc_pin.campaign.source import RobotSource
+        if __name__ == "__main__":
+            cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                               dashboard_address=None, silence_logs=logging.ERROR)
+            client = distributed.Client(cluster)
+            camp = Campaign.create(RobotSource("paper"), controllers=("plugin_pd",), runs=4,
+                                   seed=5, batch_size=1,
+                                   scenario=paper_scenario(duration=0.5, metrics_window=(0.1, 0.5)))
+            result = run_campaign(camp, {str(tmp_path / "camp")!r}, client=client, plots=False)
+            workers = {{w["id"] for w in client.scheduler_info()["workers"].values()}}
+            rows = read_table(result.table)
+            print(len(workers), [r["status"] for r in rows])
+            client.close(); cluster.close()
+    ''')
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(target), str(ROOT)])}
+    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env,
+                         cwd=tmp_path)
+    assert run.returncode == 0, run.stderr[-2000:]
+    workers, statuses = run.stdout.strip().splitlines()[-1].split(" ", 1)
+    assert int(workers) == 2 and statuses == str(["ok"] * 4), run.stdout
