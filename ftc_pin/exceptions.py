@@ -132,6 +132,36 @@ class NoMovableJoint(RobotDescriptionError):
         )
 
 
+class EveryJointLocked(NoMovableJoint):
+    """The default lock rules lock every movable joint: a gripper or a hand on its own.
+
+    The URDF has movable joints, so "no movable joint" would contradict the file: the line
+    names each joint with the rule that locked it and the ``--lock`` that keeps them.
+
+    Attributes:
+        source: the description's label.
+        locks: (joint, reason) of every movable joint, in the rules' order.
+        fix: the ``--lock`` value to pass: ``none``, or the joints no rule can keep (no mass,
+            no range), which stay locked.
+    """
+
+    def __init__(self, source: str, locks: Sequence[tuple[str, str]], fix: Sequence[str]):
+        self.source, self.locks, self.fix = source, list(locks), list(fix)
+        groups: dict[str, list[str]] = {}
+        for name, why in self.locks:      # the rule's name, without its details
+            groups.setdefault(why.split(" (")[0], []).append(name)
+        said = "; ".join(f"{', '.join(names)}: {why}" for why, names in groups.items())
+        n = len(self.locks)
+        keep = (f"--lock none to control {'them' if n > 1 else 'it'}" if not self.fix else
+                f"--lock {','.join(self.fix)} (no mass or no range: kept locked) to control the "
+                "others")
+        RobotDescriptionError.__init__(
+            self,
+            f"'{source}' has nothing left to control: the default rules lock "
+            f"{'all ' + str(n) + ' of its movable joints' if n > 1 else 'its one movable joint'} "
+            f"({said}). Pass {keep}.")
+
+
 class UnknownRobot(RobotDescriptionError):
     """The example-robot-data name is unknown or not a fixed-base URDF arm."""
 

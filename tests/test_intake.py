@@ -501,3 +501,47 @@ def test_a_diagnosed_bias_is_said_in_the_joints_unit():
     lift, shoulder = diagnosis_lines(summary)
     assert lift.endswith("on lift: bias, ũ̂ = 2.5 N")
     assert shoulder.endswith("on shoulder: bias, ũ̂ = 2.5 N·m")
+
+
+def _gripper_urdf(tmp_path, massless_pad: bool = False) -> str:
+    """A gripper on its own: a drive finger, a mimic finger and (optionally) a pad joint whose
+    link has no <inertial>; airo-models' robotiq_2f_85 is all mimic fingers like this."""
+    finger = ('<joint name="{j}" type="revolute"><parent link="palm"/><child link="{c}"/>'
+              '<origin xyz="0 {y} 0.05"/><axis xyz="1 0 0"/>{limit}{mimic}</joint>')
+    text = ('<robot name="gripper"><link name="palm"/>' + _LINK.format(n="left") + _LINK.format(n="right")
+            + finger.format(j="drive_joint", c="left", y="0.02", limit=_LIMIT, mimic="")
+            + finger.format(j="follow_joint", c="right", y="-0.02", limit=_LIMIT,
+                            mimic='<mimic joint="drive_joint" multiplier="-1"/>'))
+    if massless_pad:
+        text += ('<link name="pad"/><joint name="pad_joint" type="revolute"><parent link="palm"/>'
+                 f'<child link="pad"/><axis xyz="0 0 1"/>{_LIMIT}</joint>')
+    path = tmp_path / ("gripper_pad.urdf" if massless_pad else "gripper.urdf")
+    path.write_text(text + "</robot>")
+    return str(path)
+
+
+def test_a_gripper_whose_every_joint_the_rules_lock_names_them_and_the_lock(tmp_path, capsys):
+    """All movable joints locked by the default rules (mimic fingers): it said "has no movable
+    joint (all joints are fixed or locked)" of a file with six revolute joints; the line now
+    names each joint's rule and the --lock that runs it (joints moving no mass stay locked)."""
+    from ftc_pin.exceptions import EveryJointLocked, NoMovableJoint
+
+    urdf = _gripper_urdf(tmp_path)
+    with pytest.raises(EveryJointLocked) as info:
+        load_arm(urdf)
+    assert isinstance(info.value, NoMovableJoint) and info.value.fix == []
+    code, err = _one_line(["dynamics", "--urdf", urdf], capsys)
+    assert code == 2 and len(err) == 1, err
+    assert ("'gripper' has nothing left to control: the default rules lock all 2 of its movable "
+            "joints (follow_joint: mimic joint; drive_joint: drives mimic joints). Pass --lock "
+            "none to control them.") in err[0], err
+    assert "no movable joint" not in err[0]
+    assert load_arm(urdf, lock=["none"]).joint_names == ["drive_joint", "follow_joint"]
+
+    pad = _gripper_urdf(tmp_path, massless_pad=True)
+    with pytest.raises(EveryJointLocked, match=r"pad_joint: terminal branch\). Pass --lock pad_joint "
+                       r"\(no mass or no range: kept locked\) to control the others\.") as info:
+        load_arm(pad)        # the pad is a terminal branch first, but --lock none would refuse it
+    assert load_arm(pad, lock=info.value.fix).joint_names == ["drive_joint", "follow_joint"]
+    with pytest.raises(EveryJointLocked, match="pad_joint: moves no mass"):
+        load_arm(pad, ee="left")      # the chain to the drive finger: mimic, so locked too

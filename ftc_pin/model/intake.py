@@ -41,7 +41,11 @@ chains (a dual-arm torso, a hand) are refused with
 candidate chain with its joints and the ``--ee`` frame that picks it
 (``torso_yaw..l_elbow, l_wrist (5 joints, --ee left_hand)``); the candidates
 are the chains left by the rules without rule 3, so an arm light enough to
-be called a terminal branch is still offered.
+be called a terminal branch is still offered. Rules that lock every movable
+joint (a gripper or a hand on its own) are refused with
+:class:`~ftc_pin.exceptions.EveryJointLocked`, one line naming each joint's
+rule and the ``--lock`` that keeps them (``none``, or the joints rules 5 and 6
+locked).
 
 **``ee`` names the chain** (without ``lock``): the controlled joints are the
 movable joints on the path from the base to the frame's joint, less those a
@@ -100,7 +104,13 @@ import re
 import numpy as np
 import pinocchio as pin
 
-from ftc_pin.exceptions import EndEffectorOnBase, FrameNotFound, JointWithoutRange, UnknownJoint
+from ftc_pin.exceptions import (
+    EndEffectorOnBase,
+    EveryJointLocked,
+    FrameNotFound,
+    JointWithoutRange,
+    UnknownJoint,
+)
 from ftc_pin.model.building import distal_frames
 from ftc_pin.model.intake_report import IntakeReport
 from ftc_pin.model.robot_model import (
@@ -360,12 +370,25 @@ def _candidate_chains(full: pin.Model, locks, user_lock) -> list[str]:
     return _chain_texts(full, {n for n, why in locks if not why.startswith("terminal branch")})
 
 
+def _some_joint_left(label: str, movable: list[str], locks, unkeepable: list[str]) -> None:
+    """Raise :class:`EveryJointLocked` when the default rules lock every movable joint.
+
+    A gripper or a hand alone (mimic fingers, a jaw named like a tool) is all "gripper": the
+    refusal names each joint's rule and the ``--lock`` that keeps the joints it can (all but
+    ``unkeepable``: those rules 5 and 6 lock, moving no mass or with no range, whatever rule
+    came first).
+    """
+    if not movable or {name for name, _ in locks} < set(movable):
+        return
+    raise EveryJointLocked(label, locks, [name for name in movable if name in unkeepable])
+
+
 def _decide_locks(full: pin.Model, text, samples, label: str, lock, ee: str | None):
     """(locks [(joint, reason)], notices) by the lock rules of the module docstring.
 
     Raises:
         UnknownJoint, NoInertia, JointWithoutRange, NotSerialArm, FrameNotFound,
-        EndEffectorOnBase.
+        EndEffectorOnBase, EveryJointLocked.
     """
     movable = list(full.names[1:])
     user_lock = None if lock is None else [x for x in lock if x.lower() != "none"]
@@ -392,14 +415,17 @@ def _decide_locks(full: pin.Model, text, samples, label: str, lock, ee: str | No
     if user_lock is not None:
         return locks, []
     locked = {name for name, _ in locks}
+    unkeepable = no_range + _massless(full, samples)
     if ee is None:
         if len(_chains(full, locked)) > 1:
             raise NotSerialArm(label, _candidate_chains(full, locks, user_lock))
+        _some_joint_left(label, movable, locks, unkeepable)
         return locks, []
     if not path:
         raise EndEffectorOnBase(label, ee, _candidate_chains(full, locks, user_lock))
     locks += [(name, f"not on the chain to --ee {ee}") for name in movable
               if name not in locked and name not in path]
+    _some_joint_left(label, movable, locks, unkeepable)
     ids = [full.getJointId(n) for n in path if n not in locked]
     return locks, [f"controlled: {_runs(full, ids)} ({len(ids)} joints: the chain from the base "
                    f"to --ee {ee})"]
@@ -555,7 +581,8 @@ def load_arm(urdf=None, robot: str | None = None, *, lock=None, ee: str | None =
 
     Raises:
         UrdfNotFound, MalformedUrdf, FloatingBase, PhysicallyInvalid, NoInertia,
-        NotSerialArm, UnknownRobot, UnknownJoint, FrameNotFound, EndEffectorOnBase.
+        NotSerialArm, UnknownRobot, UnknownJoint, FrameNotFound, EndEffectorOnBase,
+        EveryJointLocked.
     """
     notices = []
     if robot is not None:
