@@ -545,3 +545,36 @@ def test_a_gripper_whose_every_joint_the_rules_lock_names_them_and_the_lock(tmp_
     assert load_arm(pad, lock=info.value.fix).joint_names == ["drive_joint", "follow_joint"]
     with pytest.raises(EveryJointLocked, match="pad_joint: moves no mass"):
         load_arm(pad, ee="left")      # the chain to the drive finger: mimic, so locked too
+
+
+def test_an_inertial_without_inertia_is_a_point_mass_said_in_one_line(tmp_path, capsys):
+    """<inertial> with a <mass> and no <inertia> (airo-models' schunk_egk40_magneto): urdfdom
+    printed "Error: Inertial element must have inertia element ... Could not parse inertial
+    element" while Pinocchio kept the mass, and MuJoCo refused the file ("missing element:
+    'inertia'"). The intake now says it reads a point mass, and both plants read the same."""
+    pytest.importorskip("mujoco")
+    from ftc_pin.plant.mujoco_plant import MujocoPlant
+
+    point = '<inertial><origin xyz="{x} 0 0"/><mass value="{m}"/></inertial>'
+    text = ('<robot name="points"><link name="base"/>'
+            f'<link name="plate">{point.format(x=0, m=1.0)}</link>'     # on the base, as there
+            + _LINK.format(n="l1") + f'<link name="l2">{point.format(x=0.5, m=0.5)}</link>'
+            '<joint name="weld" type="fixed"><parent link="base"/><child link="plate"/></joint>'
+            f'<joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>'
+            f'<axis xyz="0 1 0"/>{_LIMIT}</joint>'
+            f'<joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/>'
+            f'<origin xyz="1 0 0"/><axis xyz="0 1 0"/>{_LIMIT}</joint></robot>')
+    urdf = tmp_path / "points.urdf"
+    urdf.write_text(text)
+    robot = load_arm(urdf)
+    said = [n for n in robot.intake.notices if "<inertial> without <inertia>" in n]
+    assert said == ["links plate, l2: <inertial> without <inertia>, read as point masses (no "
+                    "rotational inertia, as Pinocchio reads it); give each an <inertia ixx=… "
+                    "iyy=… izz=…/>"], robot.intake.notices
+    l2 = robot.model.inertias[robot.model.getJointId("j2")]
+    assert l2.mass == pytest.approx(0.5) and np.allclose(l2.inertia, 0.0)
+    q = np.array([0.3, -0.4])
+    gravity = pin.computeGeneralizedGravity(robot.model, robot.model.createData(), q)
+    assert np.allclose(MujocoPlant.from_robot(robot).bias(q, np.zeros(2)), gravity, atol=1e-6)
+    code, err = _one_line(["dynamics", "--urdf", urdf], capsys)
+    assert code == 0 and not [ln for ln in err if "Error" in ln or "inertia element" in ln], err

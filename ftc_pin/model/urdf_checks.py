@@ -18,7 +18,10 @@ collect what :mod:`ftc_pin.model.intake` needs from the text alone: mimic
 joints, links without ``<inertial>`` and warnings for what real files often
 carry and Pinocchio runs with: negligible negative eigenvalues (above
 -1e-7 kg·m²) and principal moments violating the triangle inequality
-(I1 + I2 >= I3) of a rigid body.
+(I1 + I2 >= I3) of a rigid body. An ``<inertial>`` without ``<inertia>`` (the
+URDF requires it; urdfdom complains and Pinocchio keeps the mass) is written
+out as the point mass Pinocchio reads, with a warning
+(:func:`fill_point_masses`; the MuJoCo plant reads the same).
 """
 
 from __future__ import annotations
@@ -124,7 +127,14 @@ def read_urdf(path) -> UrdfText:
         raise MalformedUrdf(str(path), "; ".join(problems[:3])
                             + (" ..." if len(problems) > 3 else ""),
                             "Fix these values in the URDF.")
-    if _fill_limits(root, warnings):   # urdfdom refuses a <limit> without effort or velocity
+    filled = _fill_limits(root, warnings)   # urdfdom refuses a <limit> without effort or velocity
+    point = fill_point_masses(root)       # urdfdom prints "Could not parse inertial element"
+    if point:
+        warnings.append(f"link{'s' if len(point) > 1 else ''} {', '.join(point[:6])}"
+                        f"{' ...' if len(point) > 6 else ''}: <inertial> without <inertia>, read "
+                        f"as {'point masses' if len(point) > 1 else 'a point mass'} (no rotational "
+                        "inertia, as Pinocchio reads it); give each an <inertia ixx=… iyy=… izz=…/>")
+    if filled or point:
         text = ElementTree.tostring(root, encoding="unicode")
     mimic = {j.get("name", "?"): m.get("joint", "?")
              for j in root.findall("joint") if (m := j.find("mimic")) is not None}
@@ -309,6 +319,23 @@ def parse_urdf_xml(text: str, path) -> tuple:
         f"XML namespace prefix{'es' if len(missing) > 1 else ''} {', '.join(missing)} used but "
         f"never declared ({counts}): another tool's extensions, ignored (declare "
         f"xmlns:{missing[0]}=\"…\" in <robot> to silence this)")
+
+
+def fill_point_masses(root) -> list[str]:
+    """Give each ``<inertial>`` without ``<inertia>`` a zero one; return those links' names.
+
+    The URDF requires the element; urdfdom prints "Inertial element must have inertia element"
+    and Pinocchio keeps the mass with no rotational inertia (a point mass at the origin), which
+    is what this writes out, so every reader (Pinocchio, the MuJoCo plant) sees the same link.
+    """
+    out = []
+    for link in root.findall("link"):
+        inertial = link.find("inertial")
+        if inertial is not None and inertial.find("inertia") is None:
+            ElementTree.SubElement(inertial, "inertia", {k: "0" for k in (
+                "ixx", "ixy", "ixz", "iyy", "iyz", "izz")})
+            out.append(link.get("name", "?"))
+    return out
 
 
 def _fill_limits(root, warnings: list) -> bool:

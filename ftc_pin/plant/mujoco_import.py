@@ -57,7 +57,7 @@ import pinocchio as pin
 from ftc_pin.exceptions import MujocoImportError
 from ftc_pin.model.robot_model import RobotModel, frame_id
 from ftc_pin.model.units import PRISMATIC_KINDS
-from ftc_pin.model.urdf_checks import parse_urdf_xml
+from ftc_pin.model.urdf_checks import fill_point_masses, parse_urdf_xml
 
 logger = logging.getLogger(__name__)
 
@@ -149,6 +149,7 @@ def mujoco_urdf_text(urdf_path: str | Path, ee_frame: str, *, payload: float | N
     ee_link = ee_frame if ee_frame in links else child_of.get(ee_frame)
     if payload is not None and ee_link is not None:
         _add_payload(root, ee_link, payload)
+    fill_point_masses(root)      # as the intake reads them (MuJoCo refuses the file otherwise)
     _principal_edge_inertias(root)
     floored = _apply_floors(root)
     options = ET.SubElement(root, "mujoco")
