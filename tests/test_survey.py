@@ -196,16 +196,20 @@ def test_mujoco_controllers_without_the_mujoco_plant_is_one_line(tmp_path, capsy
 
 def test_the_corpus_has_50_descriptions_from_6_packages_each_pinned():
     """The default corpus as listed (no package needed: CI has no survey extra): >= 50 files from
-    >= 6 packages besides ftc_pin's own, each package in the survey extra and pinned."""
+    >= 6 packages besides ftc_pin's own, each package in the survey extra and pinned, and from
+    >= 6 independent maintainers besides ftc_pin (robotology's two packages count once)."""
     import re
 
-    from ftc_pin.experiments.survey import EXAMPLE_ARMS, EXAMPLE_FLAGS, PACKAGE_ARMS
+    from ftc_pin.experiments.survey import EXAMPLE_ARMS, EXAMPLE_FLAGS, MAINTAINERS, PACKAGE_ARMS
 
     root = Path(__file__).parents[1]
     files = {("example-robot-data", name) for name in EXAMPLE_ARMS} | {("ftc_pin", "2-link")}
     files |= {("example-robot-data", "ur3_robot.urdf")}
     files |= {(package, rel) for package, _, _, arms in PACKAGE_ARMS for rel, _ in arms}
     assert len(files) >= 50 and len({p for p, _ in files}) >= 7
+    sources = {p for p, _ in files}
+    assert sources <= set(MAINTAINERS), sources - set(MAINTAINERS)
+    assert len({MAINTAINERS[p] for p in sources} - {MAINTAINERS["ftc_pin"]}) >= 6
     assert set(EXAMPLE_FLAGS) <= set(EXAMPLE_ARMS)
     pyproject = (root / "pyproject.toml").read_text()
     extra = re.search(r"^survey = \[(.*?)\]", pyproject, re.S | re.M).group(1)
@@ -213,6 +217,26 @@ def test_the_corpus_has_50_descriptions_from_6_packages_each_pinned():
     for package, _, _, _ in PACKAGE_ARMS:
         assert re.search(rf'"{package}>=[\d.]+,<[\d.]+"', extra), package
         assert re.search(rf"^{package}==[\d.]+$", pins, re.M), package
+
+
+def test_every_listed_file_is_in_its_installed_package():
+    """Each PACKAGE_ARMS path names a URDF in the package's wheel (a package not installed here
+    is skipped: CI has no survey extra), and a flagged row repeats a listed file."""
+    from ftc_pin.experiments.survey import PACKAGE_ARMS, _package_root
+
+    checked = 0
+    for package, where, _, arms in PACKAGE_ARMS:
+        plain = {rel for rel, flags in arms if flags is None}
+        assert {rel for rel, _ in arms} == plain, package
+        try:
+            root = _package_root(package, where)
+        except ImportError:
+            continue
+        missing = [rel for rel in plain if not (root / rel).is_file()]
+        assert not missing, (package, missing)
+        checked += 1
+    if not checked:
+        pytest.skip("no survey package installed (pip install 'ftc-pin[survey]')")
 
 
 def test_a_package_not_installed_is_skipped_with_one_warning(monkeypatch, caplog):
