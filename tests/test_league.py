@@ -63,3 +63,31 @@ def test_the_league_carries_intervals_and_paired_tests():
     assert ref["ISE low"] <= ref["ISE"] <= ref["ISE high"] and ref["sign_p_vs_ref"] is None
     text = league_markdown(table, ["ctc", "ftbceso"], title="t", command="c")
     assert "| [0.5, ∞] | 0.62 |" in text
+
+
+def test_a_league_names_no_folder_of_the_machine_that_made_it(tmp_path, monkeypatch):
+    """The figure's title, league.md and league.json name the output folder by its name and a
+    project path relative to the project: an absolute path of the machine is in none of them."""
+    import json
+    import os
+
+    from ftc_pin.campaign import league as league_module
+    from ftc_pin.campaign.league import write_league
+
+    titles = []
+    real = league_module.save_figure
+
+    def keep_title(fig, path, **kwargs):
+        titles.append("\n".join(ax.get_title() for ax in fig.axes))
+        return real(fig, path, **kwargs)
+
+    monkeypatch.setattr(league_module, "save_figure", keep_title)
+    out = tmp_path / "league_ur5"
+    scenario = os.path.abspath(__file__)       # a file inside the project
+    command = f"ftc-pin campaign --robot ur5 --scenario {scenario} --out {out}"
+    write_league(ROWS, ["ctc", "ftbceso"], out, title="t", command=command)
+    written = {"title": titles[0], "league.md": (out / "league.md").read_text(),
+               "league.json": json.loads((out / "league.json").read_text())["command"]}
+    for where, text in written.items():
+        assert str(tmp_path) not in text and os.path.dirname(scenario) not in text, where
+        assert "--scenario tests/test_league.py --out league_ur5" in text, where

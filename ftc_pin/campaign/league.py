@@ -11,7 +11,8 @@ ISE's 95 % bootstrap interval and the paired sign and Wilcoxon tests against the
 stays in the table, counted).
 
 ``write_league`` writes ``league.json``, ``league.md`` and ``league.png`` (log-ISE per controller
-as box plots, the samples' medians marked), each naming the command that made it.
+as box plots, the samples' medians marked), each naming the command that made it as a published
+result shows it (:func:`~ftc_pin.provenance.project_command`: no folder of the machine).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from ftc_pin.campaign.intervals import (
     run_score,
 )
 from ftc_pin.exceptions import CampaignError
+from ftc_pin.provenance import project_command
 from ftc_pin.sim.degenerate import FINISHED
 
 #: the quantities of the table: (column, label, unit, how it is summarised)
@@ -178,7 +180,12 @@ def league_markdown(table: dict, controllers: Sequence[str], *, title: str, comm
 
 def write_league(rows: list, controllers: Sequence[str], out_dir, *, title: str, command: str,
                  reference: str = "ftbceso", duration: float | None = None) -> dict:
-    """Write league.json, league.md and league.png into ``out_dir`` (atomically); return the table."""
+    """Write league.json, league.md and league.png into ``out_dir`` (atomically); return the table.
+
+    ``command`` is named as a published result shows it: paths inside the project relative to
+    it, ``out_dir`` by its name when outside (:func:`~ftc_pin.provenance.project_command`), so
+    a figure copied elsewhere carries no folder of the machine that made it.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -186,6 +193,7 @@ def write_league(rows: list, controllers: Sequence[str], out_dir, *, title: str,
 
     table = league(rows, controllers, reference=reference, duration=duration)
     out = Path(out_dir)
+    command = project_command(command, folder=out)
     write_text(out / "league.json", json.dumps({"command": command, "title": title,
                                                 "league": table}, indent=1) + "\n")
     write_text(out / "league.md", league_markdown(table, controllers, title=title,

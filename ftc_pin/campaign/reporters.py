@@ -26,7 +26,6 @@ from ftc_pin.campaign.envelope import fault_summary, paired_comparison, write_en
 from ftc_pin.campaign.league import write_league
 from ftc_pin.campaign.table import summarize, write_plots
 from ftc_pin.control.recovery import Recovery
-from ftc_pin.provenance import project_command
 
 
 class Reported(NamedTuple):
@@ -105,9 +104,8 @@ class League:
 
     Written (whatever ``plots`` says) when the campaign ran ``reference`` and another
     controller and at least one run simulated. The figure and the table name ``command``
-    (default: the campaign's runs and seed), its output folder by its name and every path
-    inside the project relative to it (:func:`~ftc_pin.provenance.project_command`), so a
-    published league carries no folder of the machine that made it.
+    (default: the campaign's runs and seed) as :func:`~ftc_pin.campaign.league.write_league`
+    publishes it: no folder of the machine that made it.
     """
 
     reference: str = "ftbceso"
@@ -125,7 +123,7 @@ class League:
             duration=campaign.scenario.duration,
             title=f"{campaign.robot.label()}: {campaign.runs} sampled fault scenarios, "
                   f"seed {campaign.seed}",
-            command=project_command(command, folder=out))
+            command=command)
         files = [out / n for n in ("league.json", "league.md", "league.png") if (out / n).is_file()]
         return Reported({"league": table}, files)
 
