@@ -90,7 +90,8 @@ def main(argv=None) -> int:
     commands = "; ".join(r.get("command", "?") for r in records)
     lines.append("")
     lines.append(markdown_note(commands, commit=commit, version=records[0].get("ftc_pin_version"),
-                        when=str(records[0].get("created_utc", ""))[:10] or None))
+                               when=str(records[0].get("created_utc", ""))[:10] or None,
+                               inputs=[item.partition("=")[2] for item in args.arms]))
     text = "\n".join(lines) + "\n"
     print(text, end="")
     Path(args.out).mkdir(parents=True, exist_ok=True)

@@ -50,7 +50,7 @@ def main() -> int:
             return 2
         named[Path(folder).name] = fault_tolerance_targets(rows, args.controller, args.baseline)
     print(targets_markdown(named))
-    print(markdown_note(command_line()))
+    print(markdown_note(command_line(), inputs=args.folders))
     return 0
 
 

@@ -130,22 +130,23 @@ def project_path(path) -> str:
         return str(path)
 
 
-def project_command(command: str, *, folder=None) -> str:
+def project_command(command: str, *, folder=None, folders: Iterable = ()) -> str:
     """``command`` as a published result shows it: no folder of the machine that ran it.
 
     Each absolute path among its words (or after ``--option=``) is made relative to the
     project's root when inside it (:func:`project_path`); ``folder``, the command's output
-    folder, is named by its name alone when it lies outside the project. Other words,
-    relative paths included, are kept as they are.
+    folder, and ``folders``, the result folders it read or wrote, are named by their names
+    alone when they lie outside the project. Other words, relative paths included, are kept
+    as they are (a user's URDF outside the project is theirs to name).
     """
-    out = None if folder is None else Path(folder).resolve()
+    named = {Path(f).resolve() for f in (folder, *folders) if f is not None}
     words = []
     for word in command.split(" "):
         head, eq, value = word.partition("=") if word.startswith("--") else ("", "", word)
         if os.path.isabs(value):
             shown = project_path(value)
-            if os.path.isabs(shown) and out is not None and Path(value).resolve() == out:
-                shown = out.name
+            if os.path.isabs(shown) and Path(value).resolve() in named:
+                shown = Path(value).resolve().name
             word = f"{head}{eq}{shown}"
         words.append(word)
     return " ".join(words)
@@ -351,14 +352,17 @@ def write_provenance(folder, files: Iterable, *, command: str | None = None,
 
 
 def markdown_note(command: str, *, commit: str | None = None, version: str | None = None,
-                  when: str | None = None, outputs=None) -> str:
+                  when: str | None = None, outputs=None, inputs: Iterable = ()) -> str:
     """The one-line provenance note a Markdown table of results carries (README, docs).
 
     ``Provenance: `COMMAND` — ftc_pin VERSION, commit 0123456789 (DATE).`` with this
     process's version and commit unless given (``tests/test_provenance.py`` looks for it
     after every table of measured numbers); changes inside ``outputs`` (the folder the
-    command just wrote) do not count as uncommitted changes.
+    command just wrote) do not count as uncommitted changes. The command is shown as a user
+    of the project types it (:func:`project_command`): paths inside the project relative to
+    it, ``outputs`` and ``inputs`` (the result folders it read) outside it by their names.
     """
+    command = project_command(command, folder=outputs, folders=inputs)
     if commit is None:
         commit, dirty = git_state(outputs)
     else:

@@ -154,6 +154,19 @@ def test_command_line_and_markdown_note():
     assert NOTE.search(note)
 
 
+def test_a_markdown_note_names_no_folder_of_the_machine(tmp_path):
+    """The note's command reads as a user of the project types it: the result folders it read
+    and wrote, outside the project, by their names; a file of the project relative to it."""
+    inputs = [str(tmp_path / "m_paper_acc"), str(tmp_path / "m_ur5_acc")]
+    command = (f"python {ROOT / 'examples' / 'fault_tolerance_targets.py'} {' '.join(inputs)} "
+               f"--out={tmp_path / 'table'}")
+    note = markdown_note(command, commit="0123456789abcdef", version="9.9", when="2026-01-01",
+                         outputs=tmp_path / "table", inputs=inputs)
+    assert note.startswith("Provenance: `python examples/fault_tolerance_targets.py m_paper_acc "
+                           "m_ur5_acc --out=table` — ")
+    assert str(tmp_path) not in note and str(ROOT) not in note
+
+
 def test_the_publish_command(tmp_path, capsys):
     """``ftc-pin publish SRC DST``: the file and its record copied, exit 0, one line printed."""
     from ftc_pin.cli.app import main
