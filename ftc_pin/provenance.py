@@ -134,22 +134,24 @@ def project_command(command: str, *, folder=None, folders: Iterable = ()) -> str
     """``command`` as a published result shows it: no folder of the machine that ran it.
 
     Each absolute path among its words (or after ``--option=``) is made relative to the
-    project's root when inside it (:func:`project_path`); ``folder``, the command's output
-    folder, and ``folders``, the result folders it read or wrote, are named by their names
-    alone when they lie outside the project. Other words, relative paths included, are kept
-    as they are (a user's URDF outside the project is theirs to name).
+    project's root when inside it (:func:`project_path`); the command's output folder (the
+    value of ``--out``, and ``folder``) and ``folders``, the result folders it read, are
+    named by their names alone when they lie outside the project. Other words, relative
+    paths included, are kept as they are (a user's URDF outside the project is theirs to name).
     """
     named = {Path(f).resolve() for f in (folder, *folders) if f is not None}
-    words = []
-    for word in command.split(" "):
+    words = command.split(" ")
+    shown_words = []
+    for i, word in enumerate(words):
         head, eq, value = word.partition("=") if word.startswith("--") else ("", "", word)
         if os.path.isabs(value):
             shown = project_path(value)
-            if os.path.isabs(shown) and Path(value).resolve() in named:
+            out = head == "--out" or (not eq and i > 0 and words[i - 1] == "--out")
+            if os.path.isabs(shown) and (out or Path(value).resolve() in named):
                 shown = Path(value).resolve().name
             word = f"{head}{eq}{shown}"
-        words.append(word)
-    return " ".join(words)
+        shown_words.append(word)
+    return " ".join(shown_words)
 
 
 def command_line(argv: Iterable[str] | None = None) -> str:

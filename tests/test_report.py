@@ -174,8 +174,13 @@ def test_not_a_result_folder_is_one_line(tmp_path, capsys):
 
 def test_the_report_of_a_simulate_run(tmp_path, capsys):
     out = tmp_path / "sim"
-    assert main(["simulate", "--paper", "--duration", "1", "--controller", "bc,ftbceso",
-                 "--out", str(out), "-q", "--no-report"]) == 0
+    argv = ["simulate", "--paper", "--duration", "1", "--controller", "bc,ftbceso",
+            "--out", str(out), "-q", "--no-report"]
+    saved, sys.argv = sys.argv, ["ftc-pin", *argv]     # the command recorded, as a user types it
+    try:
+        assert main(argv) == 0
+    finally:
+        sys.argv = saved
     capsys.readouterr()
     rc, _, err = _cli(["report", out], capsys)
     assert rc == 0 and err == []
@@ -184,6 +189,7 @@ def test_the_report_of_a_simulate_run(tmp_path, capsys):
     for c in ("bc", "ftbceso"):
         assert f"{metrics['controllers'][c]['ise']:.4g}" in html
     assert html.count("data:image/png;base64,") == len(list(out.glob("*.png")))
+    assert str(tmp_path) not in html and "--out sim" in html   # no folder of the machine
 
 
 def test_campaign_and_simulate_write_their_page_unless_told_not_to(tmp_path, capsys):

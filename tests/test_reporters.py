@@ -83,6 +83,9 @@ def test_a_published_command_names_no_folder_of_the_machine(tmp_path):
     command = f"ftc-pin campaign --robot ur5 --out {tmp_path / 'league_ur5'} --runs 200"
     assert project_command(command, folder=tmp_path / "league_ur5") == (
         "ftc-pin campaign --robot ur5 --out league_ur5 --runs 200")
+    assert project_command(command) == project_command(command, folder=tmp_path / "league_ur5")
+    assert project_command(f"ftc-pin x --out={tmp_path / 'y'} {tmp_path}") == (
+        f"ftc-pin x --out=y {tmp_path}")               # --out is the output folder; others kept
     inside = f"ftc-pin simulate --urdf={project_path(__file__)}"
     assert project_command(inside) == inside
     assert project_path(__file__) == "tests/test_reporters.py"

@@ -19,7 +19,7 @@ from pathlib import Path
 from ftc_pin._outputs import unchanged_since_written
 from ftc_pin.campaign.table import read_table
 from ftc_pin.exceptions import ResultFileError
-from ftc_pin.provenance import PROVENANCE_FILE, read_provenance, record_for
+from ftc_pin.provenance import PROVENANCE_FILE, project_command, read_provenance, record_for
 
 #: the page's own file, in the folder it reports on
 REPORT_FILE = "report.html"
@@ -107,9 +107,13 @@ def _figures(folder: Path) -> tuple[Figure, ...]:
 
 
 def _command(path: Path) -> str:
-    """The command of the record naming ``path`` (each file is in one record; "" in none)."""
+    """The command of the record naming ``path`` (each file is in one record; "" in none).
+
+    As a published result shows it (:func:`~ftc_pin.provenance.project_command`): the record
+    keeps the command as the machine ran it, the page names no folder of that machine.
+    """
     rec = record_for(path)
-    return str(rec.get("command", "")) if rec else ""
+    return project_command(str(rec.get("command", ""))) if rec else ""
 
 
 def _links(folder: Path) -> tuple:
