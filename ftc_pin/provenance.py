@@ -16,6 +16,10 @@ A record::
      "git_dirty": false | true | null, "created_utc": "2026-12-17T06:00:00Z",
      "python": "3.11.2", "environment": {...}, "note": "..." (optional)}
 
+``command`` is the command as it ran, machine folders included; what a published result shows
+is :func:`project_command` of it (the docs' provenance lines, a league's title, the report
+page). Records written before that carry ``published_command``, added later, holding it.
+
 ``environment`` (:func:`environment`) holds the versions of the packages that can change a
 published number, whether they are the pinned set of ``constraints.txt`` (the versions the
 published tables were made with; null outside a source tree), and numpy's CPU dispatch.
