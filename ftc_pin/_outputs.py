@@ -21,6 +21,12 @@ The rule every command follows (docs/cli.md, "Output files"):
   ``--force`` too: ``--force`` replaces only that command's own earlier files,
   and removes those of them this run did not write again (a ``bceso.npz`` from
   an earlier three-controller run). Anything else in the folder is never touched.
+* **A folder without its manifest** (a fresh clone of the project: manifests are not
+  committed) is vouched for by its provenance records instead: a record lists each file's
+  SHA-256 as ftc_pin wrote it (as the manifest vouched for it when the record was written,
+  ``provenance.write_provenance``; as ``publish`` copied it), and a plain file
+  whose content still has that digest counts as that record's command's, unchanged. A manifest
+  entry, where there is one, decides alone.
 * **Folder outputs** (a rosbag2 bag: ``metadata.yaml`` and a ``.mcap`` file): declared as
   ``folders``, written whole into a temporary folder and renamed into place
   (:func:`atomic_write_tree`); each file in it is a manifest entry. Such a folder is ftc_pin's
@@ -242,6 +248,63 @@ def _matches(target: Path, entry: dict, *, mtime: bool = True) -> bool:
         return False
 
 
+def written_digest(path) -> str | None:
+    """The SHA-256 of ``path`` when a manifest vouches that ftc_pin wrote it exactly so; None.
+
+    What a provenance record lists (``provenance.record``): a file ftc_pin did not write, or
+    one changed (appended to) since, gets no digest, so a record never vouches for it.
+    """
+    resolved = Path(path).resolve()
+    if not resolved.is_file() or Path(path).is_symlink():
+        return None
+    for folder in list(resolved.parents)[:4]:
+        entry = _read_manifest(folder).get(resolved.relative_to(folder).as_posix())
+        if entry is not None:
+            exact = {k: v for k, v in entry.items() if k != "grows"}
+            return str(entry["sha256"]) if _matches(resolved, exact, mtime=False) else None
+    return None
+
+
+def _command_name(command) -> str | None:
+    """The ftc-pin sub-command of a recorded command line ("ftc-pin report x" -> "report")."""
+    words = str(command or "").split()
+    return words[1] if len(words) > 1 and words[0] == "ftc-pin" else None
+
+
+def recorded_digest(path) -> tuple[str | None, str | None]:
+    """(SHA-256, command) the provenance record covering ``path`` lists for it; (None, None).
+
+    The record is looked up as ``provenance.record_for`` does (the file's folder and up to three
+    above it, the first record naming it); one without a digest for it, or an unreadable
+    ``provenance.json``, gives (None, None).
+    """
+    resolved = Path(path).resolve()
+    for folder in list(resolved.parents)[:4]:
+        try:
+            data = json.loads((folder / "provenance.json").read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue
+        records = data.get("records") if isinstance(data, dict) else None
+        name = resolved.relative_to(folder).as_posix()
+        for rec in records if isinstance(records, list) else ():
+            if isinstance(rec, dict) and name in (rec.get("files") or ()):
+                digests = rec.get("sha256")
+                digest = digests.get(name) if isinstance(digests, dict) else None
+                if not isinstance(digest, str):
+                    return None, None
+                return digest, str(rec.get("command", ""))
+    return None, None
+
+
+def _vouched_by_record(path: Path) -> str | None:
+    """The command of the record whose digest of the plain file ``path`` matches it now, or None."""
+    digest, command = recorded_digest(path)
+    try:
+        return command if digest is not None and _sha256(path) == digest else None
+    except OSError:
+        return None
+
+
 def unchanged_since_written(path, *, grown: bool = True) -> tuple[str | None, str | None]:
     """(the command that wrote ``path``, None) when a manifest vouches for it as it is now.
 
@@ -252,7 +315,9 @@ def unchanged_since_written(path, *, grown: bool = True) -> tuple[str | None, st
     The manifest is looked up in the file's folder and up to three folders above it
     (``out/snapshots/t.png`` is ``snapshots/t.png`` in ``out``'s manifest); the file must
     be a plain file whose size and SHA-256 match its entry (the modification time is not
-    compared: a copy of the whole folder keeps the content, not always the times).
+    compared: a copy of the whole folder keeps the content, not always the times). A file in
+    no manifest is vouched for by its provenance record's SHA-256 (:func:`recorded_digest`),
+    the command then being the record's command line.
 
     Returns:
         (command, None) when it is vouched for; (None, why not) otherwise, one sentence.
@@ -275,7 +340,14 @@ def unchanged_since_written(path, *, grown: bool = True) -> tuple[str | None, st
             return str(entry.get("command")), None
         return None, (f"{p} was changed after ftc-pin {entry.get('command')} wrote it (its size "
                       f"or SHA-256 differs from {folder / MANIFEST})")
-    return None, f"{p} is in no {MANIFEST} of its folder or those above it"
+    command = _vouched_by_record(resolved)
+    if command is not None:
+        return command, None
+    if recorded_digest(resolved)[0] is not None:
+        return None, (f"{p} was changed after it was recorded (its SHA-256 differs from its "
+                      f"provenance record's)")
+    return None, (f"{p} is in no {MANIFEST} of its folder or those above it, and its provenance "
+                  f"record lists no SHA-256 of it")
 
 
 def _is_shared_record(path: Path) -> bool:
@@ -386,13 +458,18 @@ class OutputFolder:
 
         Only a plain file inside the folder whose size, modification time and SHA-256 match
         the entry counts (a growing file: its first ``size`` bytes); anything else, an entry
-        naming a path outside the folder or a link included, is not ftc_pin's.
+        naming a path outside the folder or a link included, is not ftc_pin's. A file in no
+        manifest entry counts when its provenance record's SHA-256 matches and the record's
+        command is this one (module docstring).
         """
         entry = self.manifest.get(name)
         if not self._plain_file(name):
             return False
         if name in SHARED and (entry or _is_shared_record(self.path / name)):
             return True      # ftc_pin's shared record: any command adds to it, none replaces it
+        if entry is None:           # no manifest entry (a fresh clone): the record's digest
+            command = _command_name(_vouched_by_record(self.path / name))
+            return command is not None and self._writer_of(name, command)
         if not isinstance(entry, dict) or not self._writer_of(name, entry.get("command")):
             return False
         return _matches(self.path / name, entry)
@@ -432,7 +509,8 @@ class OutputFolder:
                                              f"or choose a new {self.option} folder.")
         replaced = [n for n in existing if n not in SHARED]    # a shared record is added to
         if replaced and not require_empty:
-            by = self.manifest.get(replaced[0], {}).get("command") or self.command
+            by = (self.manifest.get(replaced[0], {}).get("command")
+                  or _command_name(_vouched_by_record(self.path / replaced[0])) or self.command)
             raise OutputPathError(self.path / replaced[0],
                                   f"ftc-pin {by} wrote {', '.join(replaced[:4])} here "
                                   "before; pass --force to replace them, or choose another "
@@ -573,5 +651,7 @@ def remove_tree(path) -> None:
     shutil.rmtree(path, ignore_errors=True)
 
 
-__all__ = ["MANIFEST", "OutputFolder", "atomic_write", "atomic_write_tree", "save_figure",
-           "unchanged_since_written", "write_bytes", "write_text", "writing_into"]
+__all__ = ["MANIFEST", "OutputFolder", "atomic_write", "atomic_write_tree",
+           "recorded_digest", "save_figure",
+           "unchanged_since_written", "write_bytes", "write_text", "writing_into",
+           "written_digest"]

@@ -14,7 +14,14 @@ A record::
     {"files": ["survey.csv", ...], "command": "ftc-pin survey --out results/survey",
      "settings": {...}, "ftc_pin_version": "0.1.0", "git_commit": "<40 hex>" | null,
      "git_dirty": false | true | null, "created_utc": "2026-12-17T06:00:00Z",
-     "python": "3.11.2", "environment": {...}, "note": "..." (optional)}
+     "python": "3.11.2", "environment": {...}, "sha256": {"survey.csv": "<64 hex>", ...},
+     "note": "..." (optional)}
+
+``sha256`` holds each file's digest as the command wrote it (its manifest vouching for it; as
+``publish`` copied it), so a folder whose manifest did not travel with it (a fresh clone:
+manifests are not committed) is still vouched for, file by file
+(``ftc_pin._outputs.unchanged_since_written``); records older than it carry none, or one added
+later with ``sha256_note`` saying when and from what.
 
 ``command`` is the command as it ran, machine folders included; what a published result shows
 is :func:`project_command` of it (the docs' provenance lines, a league's title, the report
@@ -179,13 +186,18 @@ def command_line(argv: Iterable[str] | None = None) -> str:
 
 def record(command: str, settings: dict, files: Iterable[str], *, note: str | None = None,
            folder=None) -> dict:
-    """One provenance record (module docstring) for ``files`` (names inside ``folder``)."""
+    """One provenance record (module docstring) for ``files`` (names inside ``folder``).
+
+    ``sha256`` lists the digest of each of them the manifest of ``folder`` vouches for now.
+    """
     commit, dirty = git_state(folder)
-    rec = {"files": sorted({str(f) for f in files}), "command": str(command),
+    names = sorted({str(f) for f in files})
+    rec = {"files": names, "command": str(command),
            "settings": dict(settings), "ftc_pin_version": ftc_pin_version(),
            "git_commit": commit, "git_dirty": dirty,
            "created_utc": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
-           "python": platform.python_version(), "environment": environment()}
+           "python": platform.python_version(), "environment": environment(),
+           "sha256": _digests(folder, names)}
     if note:
         rec["note"] = note
     return rec
@@ -320,6 +332,19 @@ def _name(folder: Path, f) -> str:
         return p.as_posix()
 
 
+def _digests(folder, names: Iterable[str]) -> dict:
+    """{name: SHA-256} of each of ``names`` in ``folder`` its manifest vouches ftc_pin wrote so.
+
+    A file ftc_pin did not write (or changed since) gets none: a record vouches for no such file.
+    """
+    from ftc_pin._outputs import written_digest
+
+    if folder is None:
+        return {}
+    digests = {name: written_digest(Path(folder) / name) for name in names}
+    return {name: d for name, d in digests.items() if d is not None}
+
+
 def add_record(folder, rec: dict) -> Path:
     """Add ``rec`` to ``folder/provenance.json``; records it replaces (any shared file) go."""
     folder = Path(folder)
@@ -329,6 +354,8 @@ def add_record(folder, rec: dict) -> Path:
         rest = [f for f in old.get("files", ()) if f not in files]
         if rest:
             kept.append({**old, "files": rest})
+            if isinstance(old.get("sha256"), dict):    # the digests of the files it keeps
+                kept[-1]["sha256"] = {f: d for f, d in old["sha256"].items() if f in rest}
     from ftc_pin._outputs import write_text
 
     # atomic, and under the output rule of the folder's command (a user's provenance.json is
@@ -431,7 +458,8 @@ def publish(src, dst) -> Path:
         folder.claim(dst.parent / PROVENANCE_FILE)
         read_provenance(dst.parent)                    # readable, before anything is copied
         atomic_write(dst, lambda tmp: shutil.copyfile(src, tmp))
-        add_record(dst.parent, {**rec, "files": [dst.name],
+        add_record(dst.parent, {**rec, "files": [dst.name], "sha256": _digests(dst.parent,
+                                                                                [dst.name]),
                                 "note": f"copied from {src.name} of that command's output"
                                 + (f"; {rec['note']}" if rec.get("note") else "")})
     return dst

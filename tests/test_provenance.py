@@ -167,6 +167,32 @@ def test_a_markdown_note_names_no_folder_of_the_machine(tmp_path):
     assert str(tmp_path) not in note and str(ROOT) not in note
 
 
+def test_a_record_vouches_for_its_files_where_their_manifest_did_not_travel(tmp_path):
+    """A record lists the SHA-256 of each file the manifest vouched for when it was written
+    (a file written by hand beside them gets none); without the manifest (a fresh clone), that
+    digest vouches for the file, and for its published copy, until either is edited."""
+    from ftc_pin._outputs import MANIFEST, unchanged_since_written
+
+    run = tmp_path / "run"
+    run.mkdir()
+    _written(run / "table.csv", "a,b\n1,2\n")
+    (run / "mine.csv").write_text("by hand\n")
+    write_provenance(run, ["table.csv", "mine.csv"], command="ftc-pin campaign --paper")
+    rec = record_for(run / "table.csv")
+    assert set(rec["sha256"]) == {"table.csv"}
+    dst = publish(run / "table.csv", tmp_path / "results" / "table.csv")
+    assert set(record_for(dst)["sha256"]) == {"table.csv"}
+    for folder in (run, dst.parent):
+        (folder / MANIFEST).unlink()
+    for path in (run / "table.csv", dst):
+        assert unchanged_since_written(path, grown=False) == ("ftc-pin campaign --paper", None)
+    assert unchanged_since_written(run / "mine.csv")[0] is None
+    with dst.open("a") as fh:
+        fh.write("3,4\n")
+    command, why = unchanged_since_written(dst)
+    assert command is None and "differs from its provenance record's" in why
+
+
 def test_the_publish_command(tmp_path, capsys):
     """``ftc-pin publish SRC DST``: the file and its record copied, exit 0, one line printed."""
     from ftc_pin.cli.app import main

@@ -165,6 +165,35 @@ def test_a_file_edited_by_hand_is_refused_and_nothing_written(campaign_copy, cap
     assert not (campaign_copy / "report.html").exists()
 
 
+def test_a_folder_without_its_manifest_is_reported_from_its_records(campaign_copy, tmp_path,
+                                                                     capsys, monkeypatch):
+    """A fresh clone has no manifests (never committed): the records' SHA-256 vouch for the
+    files. The page goes to --out or beside them; the page there is replaced only with --force;
+    a file edited after it was recorded is refused, nothing written."""
+    from ftc_pin._outputs import MANIFEST
+
+    def report(*argv):          # the command recorded, as a user types it
+        monkeypatch.setattr(sys, "argv", ["ftc-pin", "report", *map(str, argv)])
+        return _cli(["report", *argv], capsys)
+
+    (campaign_copy / MANIFEST).unlink()
+    rc, _, err = report(campaign_copy, "--out", tmp_path / "page" / "report.html")
+    assert rc == 0 and err == [] and (tmp_path / "page" / "report.html").is_file()
+    assert report(campaign_copy)[0] == 0
+    (campaign_copy / MANIFEST).unlink()                # the page's record vouches for it now
+    rc, _, err = report(campaign_copy)
+    assert rc == 2 and len(err) == 1 and "wrote report.html here before; pass --force" in err[0]
+    rc, _, err = report("--force", campaign_copy)
+    assert rc == 0 and err == []
+    (campaign_copy / MANIFEST).unlink()
+    (campaign_copy / "report.html").unlink()
+    with (campaign_copy / "runs.csv").open("a") as fh:
+        fh.write("\n")
+    rc, out, err = report(campaign_copy)
+    assert rc == 2 and len(err) == 1 and "runs.csv" in err[0] and "provenance record" in err[0]
+    assert not (campaign_copy / "report.html").exists()
+
+
 def test_not_a_result_folder_is_one_line(tmp_path, capsys):
     rc, _, err = _cli(["report", tmp_path], capsys)
     assert rc == 2 and len(err) == 1 and "neither runs.csv" in err[0]
