@@ -75,6 +75,21 @@ def test_records_name_only_files_that_exist():
                     assert (prov.parent / name).is_file(), f"{prov}: {name}"
 
 
+def test_every_committed_result_under_results_is_vouched_for_by_its_record():
+    """A fresh clone has no manifests (.gitignore): ``ftc-pin report results/X`` reads each file
+    by its record's SHA-256, so every committed file of results/ must have a matching one."""
+    import hashlib
+
+    from ftc_pin._outputs import recorded_digest
+
+    wrong = []
+    for path in _committed("results"):
+        digest, _ = recorded_digest(path)
+        if digest != hashlib.sha256(path.read_bytes()).hexdigest():
+            wrong.append(f"{path.relative_to(ROOT)}: recorded {digest}")
+    assert not wrong, "\n".join(wrong)
+
+
 def _tables(lines):
     i = 0
     while i < len(lines):
