@@ -75,6 +75,21 @@ def test_records_name_only_files_that_exist():
                     assert (prov.parent / name).is_file(), f"{prov}: {name}"
 
 
+def test_every_committed_result_under_results_is_vouched_for_by_its_record():
+    """A fresh clone has no manifests (.gitignore): ``ftc-pin report results/X`` reads each file
+    by its record's SHA-256, so every committed file of results/ must have a matching one."""
+    import hashlib
+
+    from ftc_pin._outputs import recorded_digest
+
+    wrong = []
+    for path in _committed("results"):
+        digest, _ = recorded_digest(path)
+        if digest != hashlib.sha256(path.read_bytes()).hexdigest():
+            wrong.append(f"{path.relative_to(ROOT)}: recorded {digest}")
+    assert not wrong, "\n".join(wrong)
+
+
 def _tables(lines):
     i = 0
     while i < len(lines):
@@ -152,6 +167,45 @@ def test_command_line_and_markdown_note():
     note = markdown_note("ftc-pin survey", commit="0123456789abcdef", version="9.9", when="2026-01-01")
     assert note == "Provenance: `ftc-pin survey` — ftc_pin 9.9, commit 0123456789 (2026-01-01)."
     assert NOTE.search(note)
+
+
+def test_a_markdown_note_names_no_folder_of_the_machine(tmp_path):
+    """The note's command reads as a user of the project types it: the result folders it read
+    and wrote, outside the project, by their names; a file of the project relative to it."""
+    inputs = [str(tmp_path / "m_paper_acc"), str(tmp_path / "m_ur5_acc")]
+    command = (f"python {ROOT / 'examples' / 'fault_tolerance_targets.py'} {' '.join(inputs)} "
+               f"--out={tmp_path / 'table'}")
+    note = markdown_note(command, commit="0123456789abcdef", version="9.9", when="2026-01-01",
+                         outputs=tmp_path / "table", inputs=inputs)
+    assert note.startswith("Provenance: `python examples/fault_tolerance_targets.py m_paper_acc "
+                           "m_ur5_acc --out=table` — ")
+    assert str(tmp_path) not in note and str(ROOT) not in note
+
+
+def test_a_record_vouches_for_its_files_where_their_manifest_did_not_travel(tmp_path):
+    """A record lists the SHA-256 of each file the manifest vouched for when it was written
+    (a file written by hand beside them gets none); without the manifest (a fresh clone), that
+    digest vouches for the file, and for its published copy, until either is edited."""
+    from ftc_pin._outputs import MANIFEST, unchanged_since_written
+
+    run = tmp_path / "run"
+    run.mkdir()
+    _written(run / "table.csv", "a,b\n1,2\n")
+    (run / "mine.csv").write_text("by hand\n")
+    write_provenance(run, ["table.csv", "mine.csv"], command="ftc-pin campaign --paper")
+    rec = record_for(run / "table.csv")
+    assert set(rec["sha256"]) == {"table.csv"}
+    dst = publish(run / "table.csv", tmp_path / "results" / "table.csv")
+    assert set(record_for(dst)["sha256"]) == {"table.csv"}
+    for folder in (run, dst.parent):
+        (folder / MANIFEST).unlink()
+    for path in (run / "table.csv", dst):
+        assert unchanged_since_written(path, grown=False) == ("ftc-pin campaign --paper", None)
+    assert unchanged_since_written(run / "mine.csv")[0] is None
+    with dst.open("a") as fh:
+        fh.write("3,4\n")
+    command, why = unchanged_since_written(dst)
+    assert command is None and "differs from its provenance record's" in why
 
 
 def test_the_publish_command(tmp_path, capsys):
