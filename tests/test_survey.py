@@ -220,23 +220,26 @@ def test_the_corpus_has_50_descriptions_from_6_packages_each_pinned():
 
 
 def test_every_listed_file_is_in_its_installed_package():
-    """Each PACKAGE_ARMS path names a URDF in the package's wheel (a package not installed here
-    is skipped: CI has no survey extra), and a flagged row repeats a listed file."""
+    """Each PACKAGE_ARMS path is a relative URDF path inside its package, and names a file of the
+    package's wheel where the package is installed (CI has no survey extra: there only the
+    paths' form is checked); a flagged row repeats a listed file."""
+    from pathlib import PurePosixPath
+
     from ftc_pin.experiments.survey import PACKAGE_ARMS, _package_root
 
-    checked = 0
     for package, where, _, arms in PACKAGE_ARMS:
         plain = {rel for rel, flags in arms if flags is None}
         assert {rel for rel, _ in arms} == plain, package
+        for rel in plain:
+            path = PurePosixPath(rel)
+            assert not path.is_absolute() and ".." not in path.parts, (package, rel)
+            assert path.suffix == ".urdf", (package, rel)
         try:
             root = _package_root(package, where)
         except ImportError:
             continue
         missing = [rel for rel in plain if not (root / rel).is_file()]
         assert not missing, (package, missing)
-        checked += 1
-    if not checked:
-        pytest.skip("no survey package installed (pip install 'ftc-pin[survey]')")
 
 
 def test_a_package_not_installed_is_skipped_with_one_warning(monkeypatch, caplog):
