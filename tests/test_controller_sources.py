@@ -45,6 +45,17 @@ LAW = textwrap.dedent('''
 ''')
 
 
+@pytest.fixture(scope="module")
+def plugin_site(tmp_path_factory) -> Path:
+    """The example plugin package, installed by pip into a folder of its own (once per module)."""
+    target = tmp_path_factory.mktemp("site")
+    install = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps",
+                              "--no-build-isolation", "--target", str(target), str(PLUGIN)],
+                             capture_output=True, text=True)
+    assert install.returncode == 0, install.stderr
+    return target
+
+
 def _law_file(folder: Path, name: str) -> Path:
     path = folder / f"{name}_law.py"
     path.write_text(LAW.format(name=name, cls=name.title().replace("_", "") + "Params"))
@@ -128,15 +139,10 @@ def test_a_file_law_runs_in_a_campaign_on_a_process_pool(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_pip_installed_plugin_is_listed_and_runs(tmp_path):
+def test_a_pip_installed_plugin_is_listed_and_runs(tmp_path, plugin_site):
     """The example plugin package, installed by pip into a folder of its own, is found through
     its entry point by a fresh interpreter: listed, and run in a campaign on a process pool."""
-    target = tmp_path / "site"
-    install = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps",
-                              "--no-build-isolation",
-                              "--target", str(target), str(PLUGIN)],
-                             capture_output=True, text=True)
-    assert install.returncode == 0, install.stderr
+    target = plugin_site
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(target), str(ROOT)])}
     listed = subprocess.run([sys.executable, "-m", "ftc_pin", "controllers", "--json"],
                             capture_output=True, text=True, env=env)
@@ -205,14 +211,10 @@ def test_the_built_in_ctc_as_a_plain_python_file_law_gives_its_trajectory(tmp_pa
     assert gap <= 1e-12, gap
 
 
-def test_a_pip_installed_plugin_runs_on_a_dask_local_cluster(tmp_path):
+def test_a_pip_installed_plugin_runs_on_a_dask_local_cluster(tmp_path, plugin_site):
     """The plugin package, installed into a folder of its own, runs in a 4-run campaign on a
     real Dask LocalCluster of two worker processes, which find it by its entry point."""
-    target = tmp_path / "site"
-    install = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps",
-                              "--no-build-isolation", "--target", str(target), str(PLUGIN)],
-                             capture_output=True, text=True)
-    assert install.returncode == 0, install.stderr
+    target = plugin_site
     script = textwrap.dedent(f'''
         import logging, distributed
         from ftc_pin import paper_scenario
